@@ -1,0 +1,44 @@
+# The default graph: the bundled session replays through depth annotation and
+# tracking into a new, annotated session.
+#
+#   camera (replay) ─frames─▶ depth-annotator ─frames─▶ tracker ─tracks─▶ recorder
+#        └── proprio, object_poses, episode, action ─────────────────────▶ recorder
+#   recorder ─ack─▶ camera   (flow control: the replay never outruns the recorder)
+#
+# Run from the repository root:  dora run dataflow.yml
+# Writes out/annotated.mcap. Settings are each node's flags (`<node> --help`).
+nodes:
+  - id: camera
+    # One build line for the whole workspace: one cargo invocation, one feature set.
+    build: cargo build --release --workspace --bins
+    path: target/release/camera
+    args: --source replay --session recordings/pick-place-v3.mcap --pace ack
+    inputs:
+      ack: recorder/ack
+    outputs: [frames, proprio, object_poses, episode, action, state]
+
+  - id: depth-annotator
+    path: target/release/depth-annotator
+    args: --mode sensor --min-m 0.01 --max-m 10
+    inputs:
+      frames: {source: camera/frames, queue_size: 64}
+    outputs: [frames]
+
+  - id: tracker
+    path: target/release/tracker
+    args: --mode lk --camera corner --steps 6 --grid-step-px 8
+    inputs:
+      frames: {source: depth-annotator/frames, queue_size: 64}
+    outputs: [tracks]
+
+  - id: recorder
+    path: target/release/recorder
+    args: --out out/annotated.mcap --ack-input frames
+    inputs:
+      frames: {source: depth-annotator/frames, queue_size: 256}
+      tracks: {source: tracker/tracks, queue_size: 256}
+      proprio: {source: camera/proprio, queue_size: 256}
+      object_poses: {source: camera/object_poses, queue_size: 256}
+      episode: {source: camera/episode, queue_size: 256}
+      action: {source: camera/action, queue_size: 256}
+    outputs: [ack]

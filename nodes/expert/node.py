@@ -1,0 +1,39 @@
+"""expert: Meta-World's scripted policy for the configured task, as a dora node.
+
+Input `state` (the raw 39-d observation from sim-metaworld, with the episode header);
+output `action` (an ActionChunk of one step: dx dy dz gripper, in [-1, 1]).
+"""
+
+import os
+import sys
+
+import numpy as np
+import pyarrow as pa
+
+SCHEMA_VERSION = 1
+
+
+def main():
+    from dora import Node
+    from metaworld.policies import ENV_POLICY_MAP
+
+    task = os.environ.get("TASK", "pick-place-v3")
+    if task not in ENV_POLICY_MAP:
+        sys.exit(f"expert: no scripted policy for TASK={task!r}; choose one of {sorted(ENV_POLICY_MAP)}")
+    policy = ENV_POLICY_MAP[task]()
+    node = Node()
+    for event in node:
+        if event["type"] == "STOP":
+            break
+        if event["type"] != "INPUT" or event["id"] != "state":
+            continue
+        obs = event["value"].to_numpy(zero_copy_only=False).astype(np.float64)
+        meta = event["metadata"]
+        action = np.clip(policy.get_action(obs), -1.0, 1.0).astype(np.float32)
+        out = {k: meta[k] for k in ("stamp_ns", "episode", "step")}
+        out.update(schema_version=SCHEMA_VERSION, arm_dims=3, steps=1)
+        node.send_output("action", pa.array(action, pa.float32()), out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,44 @@
+//! `foresight inspect`: what a session holds.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::ExitCode;
+
+use foresight_recording::Session;
+
+pub fn run(path: &Path) -> eyre::Result<ExitCode> {
+    let s = Session::open(path)?;
+    let mut topics: BTreeMap<&str, (usize, usize, &str)> = BTreeMap::new();
+    for m in &s.messages {
+        let e = topics.entry(&m.topic).or_insert((0, 0, &m.encoding));
+        e.0 += 1;
+        e.1 += m.data.len();
+    }
+    println!("{}: {} messages{}", path.display(), s.messages.len(), if s.finished { "" } else { " (unfinished)" });
+    println!("{:<28} {:>8} {:>12}  encoding", "topic", "messages", "bytes");
+    for (topic, (n, bytes, enc)) in &topics {
+        println!("{topic:<28} {n:>8} {bytes:>12}  {enc}");
+    }
+    for (name, (w, h, k)) in &s.info.cameras {
+        println!("camera {name}: {w}x{h} px, fx {:.2} fy {:.2} cx {:.2} cy {:.2} px", k.fx_px, k.fy_px, k.cx_px, k.cy_px);
+    }
+    for e in &s.info.episodes {
+        let outcome = match e.success {
+            Some(true) => "success",
+            Some(false) => "failure",
+            None => "not ended",
+        };
+        let steps = e.steps.map(|n| format!("{n} steps")).unwrap_or_default();
+        println!("episode {}: {} \"{}\" {outcome} {steps}", e.episode, e.task, e.instruction);
+    }
+    if let Some(rate) = s.info.success_rate() {
+        println!("success rate: {:.1} %", rate * 100.0);
+    }
+    match &s.damage {
+        Some(d) if s.finished || d.offset > 0 => {
+            println!("damaged at byte {}: {}", d.offset, d.reason);
+            Ok(ExitCode::from(2))
+        }
+        _ => Ok(ExitCode::SUCCESS),
+    }
+}

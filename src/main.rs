@@ -1,0 +1,55 @@
+//! `foresight`: the command line of the 3D Foresight project.
+//!
+//! - `foresight inspect SESSION` — topics, message counts, episodes, cameras and
+//!   damage of an MCAP session.
+//! - `foresight compare A B` — whether two sessions hold the same lossless payloads,
+//!   topic by topic (a replay re-recorded must match its original byte for byte).
+
+mod compare;
+mod inspect;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "foresight", version, about = "3D Foresight on dora: sessions, benchmarks")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Summarise a session: topics, counts, episodes, cameras, damage.
+    Inspect {
+        /// The MCAP session.
+        session: PathBuf,
+    },
+    /// Compare the lossless payloads of two sessions topic by topic.
+    Compare {
+        /// The original session.
+        a: PathBuf,
+        /// The session to check against it.
+        b: PathBuf,
+        /// Compare only these topics (comma separated; default: all of A's).
+        #[arg(long, value_delimiter = ',')]
+        topics: Vec<String>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Inspect { session } => inspect::run(&session),
+        Command::Compare { a, b, topics } => compare::run(&a, &b, &topics),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("foresight: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
