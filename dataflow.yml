@@ -14,31 +14,32 @@ nodes:
     path: target/release/camera
     args: --source replay --session recordings/pick-place-v3.mcap --pace ack
     inputs:
-      ack: recorder/ack
+      ack: {source: recorder/ack, queue_size: 64, queue_policy: backpressure}
     outputs: [frames, proprio, object_poses, episode, action, state]
 
   - id: depth-annotator
     path: target/release/depth-annotator
     args: --mode sensor --min-m 0.01 --max-m 10
     inputs:
-      frames: {source: camera/frames, queue_size: 64}
+      frames: {source: camera/frames, queue_size: 64, queue_policy: backpressure}
     outputs: [frames]
 
   - id: tracker
     path: target/release/tracker
     args: --mode lk --camera corner --steps 6 --grid-step-px 8
     inputs:
-      frames: {source: depth-annotator/frames, queue_size: 64}
+      frames: {source: depth-annotator/frames, queue_size: 64, queue_policy: backpressure}
     outputs: [tracks]
 
   - id: recorder
     path: target/release/recorder
     args: --out out/annotated.mcap --ack-input frames
     inputs:
-      frames: {source: depth-annotator/frames, queue_size: 256}
-      tracks: {source: tracker/tracks, queue_size: 256}
-      proprio: {source: camera/proprio, queue_size: 256}
-      object_poses: {source: camera/object_poses, queue_size: 256}
-      episode: {source: camera/episode, queue_size: 256}
-      action: {source: camera/action, queue_size: 256}
+      frames: {source: depth-annotator/frames, queue_size: 256, queue_policy: backpressure}
+      tracks: {source: tracker/tracks, queue_size: 256, queue_policy: backpressure}
+      proprio: {source: camera/proprio, queue_size: 256, queue_policy: backpressure}
+      object_poses: {source: camera/object_poses, queue_size: 256, queue_policy: backpressure}
+      episode: {source: camera/episode, queue_size: 256, queue_policy: backpressure}
+      action: {source: camera/action, queue_size: 256, queue_policy: backpressure}
+      state: {source: camera/state, queue_size: 256, queue_policy: backpressure}
     outputs: [ack]

@@ -43,10 +43,10 @@ nodes:
     path: ../target/release/recorder
     args: --out ../recordings/pick-place-v3.mcap --ack-input frames
     inputs:
-      frames: {source: sim/frames, queue_size: 1024}
-      proprio: {source: sim/proprio, queue_size: 1024}
-      object_poses: {source: sim/object_poses, queue_size: 1024}
-      episode: {source: sim/episode, queue_size: 1024}
-      state: {source: sim/state, queue_size: 1024}
-      action: {source: actuator/command, queue_size: 1024}
+      frames: {source: sim/frames, queue_size: 1024, queue_policy: backpressure}
+      proprio: {source: sim/proprio, queue_size: 1024, queue_policy: backpressure}
+      object_poses: {source: sim/object_poses, queue_size: 1024, queue_policy: backpressure}
+      episode: {source: sim/episode, queue_size: 1024, queue_policy: backpressure}
+      state: {source: sim/state, queue_size: 1024, queue_policy: backpressure}
+      action: {source: actuator/command, queue_size: 1024, queue_policy: backpressure}
     outputs: [ack]

@@ -30,6 +30,31 @@ pub fn run(a: &Path, b: &Path, topics: &[String]) -> eyre::Result<ExitCode> {
         };
         same &= verdict == "identical";
         println!("{topic:<24} {:>6} {:>6}  {verdict}", x.len(), y.len());
+        if let Some(i) = first_diff {
+            explain(x[i], y[i]);
+        }
     }
     Ok(if same { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
+
+/// Say what differs between two lossless payloads: metadata keys or the Arrow data.
+fn explain(a: &[u8], b: &[u8]) {
+    use foresight_recording::payload::decode;
+    let (Ok((xa, ma)), Ok((xb, mb))) = (decode(a), decode(b)) else {
+        println!("    (one of the payloads does not decode)");
+        return;
+    };
+    for key in ma.keys().chain(mb.keys().filter(|k| !ma.contains_key(*k))) {
+        if ma.get(key) != mb.get(key) {
+            println!("    metadata `{key}`: {:?} vs {:?}", ma.get(key), mb.get(key));
+        }
+    }
+    if xa.data_type() != xb.data_type() {
+        println!("    data type: {:?} vs {:?}", xa.data_type(), xb.data_type());
+    } else if xa.to_data() != xb.to_data() {
+        println!("    same type, different values");
+    } else {
+        println!("    same metadata and values, different encoding ({} vs {} bytes)", a.len(), b.len());
+    }
+}
+

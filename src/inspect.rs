@@ -42,3 +42,27 @@ pub fn run(path: &Path) -> eyre::Result<ExitCode> {
         _ => Ok(ExitCode::SUCCESS),
     }
 }
+
+/// One line per lossless message of `topic`: log time, stamp, episode, step, size.
+pub fn dump(path: &Path, topic: &str) -> eyre::Result<ExitCode> {
+    let s = Session::open(path)?;
+    let mut n = 0;
+    for m in s.topic(topic) {
+        n += 1;
+        let (episode, step) = match m.decode() {
+            Ok((_, meta)) => {
+                let int = |k: &str| match meta.get(k) {
+                    Some(foresight_msgs::MetaValue::Int(v)) => v.to_string(),
+                    _ => "-".into(),
+                };
+                (int("episode"), int("step"))
+            }
+            Err(_) => ("-".into(), "-".into()),
+        };
+        println!("{:>20} {:>16} episode {episode:>3} step {step:>4} {:>8} bytes", m.log_time_ns, m.publish_time_ns, m.data.len());
+    }
+    if n == 0 {
+        eyre::bail!("{}: no messages on `{topic}`; `foresight inspect` lists the topics", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -2,6 +2,7 @@
 //!
 //! - `foresight inspect SESSION` — topics, message counts, episodes, cameras and
 //!   damage of an MCAP session.
+//! - `foresight dump SESSION TOPIC` — one line per message of a topic.
 //! - `foresight compare A B` — whether two sessions hold the same lossless payloads,
 //!   topic by topic (a replay re-recorded must match its original byte for byte).
 
@@ -27,6 +28,13 @@ enum Command {
         /// The MCAP session.
         session: PathBuf,
     },
+    /// List the messages of one topic: time, episode, step and metadata keys.
+    Dump {
+        /// The MCAP session.
+        session: PathBuf,
+        /// The topic to list.
+        topic: String,
+    },
     /// Compare the lossless payloads of two sessions topic by topic.
     Compare {
         /// The original session.
@@ -44,6 +52,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Inspect { session } => inspect::run(&session),
         Command::Compare { a, b, topics } => compare::run(&a, &b, &topics),
+        Command::Dump { session, topic } => inspect::dump(&session, &topic),
     };
     match result {
         Ok(code) => code,

@@ -170,10 +170,17 @@ def main():
         f"{elapsed:.1f} s",
         flush=True,
     )
-    # EGL teardown at interpreter exit can raise; all outputs are sent by now.
-    sys.stdout.flush()
-    os._exit(0)
+    return sim
+
+
+def shutdown(sim):
+    # Free the GL context while the interpreter is intact: EGL teardown during
+    # interpreter exit raises noisy errors.
+    try:
+        sim.renderer.close()
+    except Exception as e:  # noqa: BLE001 - only cleanup
+        print(f"sim-metaworld: renderer close: {e!r}", file=sys.stderr)
 
 
 if __name__ == "__main__":
-    main()
+    shutdown(main())

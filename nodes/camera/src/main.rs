@@ -12,9 +12,11 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
-use dora_node_api::{DoraNode, Event, EventStream};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+
+use dora_node_api::{DoraNode, Event};
 use eyre::{Context, bail};
-use foresight_node_kit::send_array;
+use foresight_node_kit::{event_channel, send_array};
 use foresight_recording::Session;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -71,24 +73,38 @@ enum Wait {
 
 struct Acks {
     acked: u64,
+    events: Receiver<Event>,
 }
 
 impl Acks {
     /// Handle events for up to `timeout`; `Stopped` on a stop or a closed stream.
-    fn poll(&mut self, events: &mut EventStream, timeout: Duration) -> Wait {
-        match events.recv_timeout(timeout) {
-            Some(Event::Input { id, data, .. }) if id.as_str() == "ack" => {
-                if let Ok(n) = dora_node_api::into_vec::<u64>(&data) {
-                    if let Some(n) = n.last() {
-                        self.acked = self.acked.max(*n);
-                    }
+    fn poll(&mut self, timeout: Duration) -> Wait {
+        match self.events.recv_timeout(timeout) {
+            Ok(Event::Input { id, data, .. }) if id.as_str() == "ack" => {
+                if let Some(n) = dora_node_api::into_vec::<u64>(&data).ok().and_then(|v| v.last().copied()) {
+                    self.acked = self.acked.max(n);
                 }
                 Wait::Ready
             }
-            Some(Event::Stop(_)) => Wait::Stopped,
-            None => Wait::Ready,
-            Some(_) => Wait::Ready,
+            Ok(Event::Stop(_)) | Err(RecvTimeoutError::Disconnected) => Wait::Stopped,
+            Ok(_) | Err(RecvTimeoutError::Timeout) => Wait::Ready,
         }
+    }
+
+    /// Handle every event already waiting, without blocking.
+    fn drain(&mut self) -> Wait {
+        while let Ok(event) = self.events.try_recv() {
+            match event {
+                Event::Input { id, data, .. } if id.as_str() == "ack" => {
+                    if let Some(n) = dora_node_api::into_vec::<u64>(&data).ok().and_then(|v| v.last().copied()) {
+                        self.acked = self.acked.max(n);
+                    }
+                }
+                Event::Stop(_) => return Wait::Stopped,
+                _ => {}
+            }
+        }
+        Wait::Ready
     }
 }
 
@@ -117,8 +133,8 @@ fn main() -> eyre::Result<()> {
     if messages.is_empty() {
         bail!("{}: no lossless messages to replay (topics filter: {:?})", args.session.display(), args.topics);
     }
-    let (mut node, mut events) = DoraNode::init_from_env()?;
-    let mut acks = Acks { acked: 0 };
+    let (mut node, events) = DoraNode::init_from_env()?;
+    let mut acks = Acks { acked: 0, events: event_channel(events) };
     let mut frames_sent = 0u64;
     let started = Instant::now();
     let t0 = messages[0].log_time_ns;
@@ -126,7 +142,7 @@ fn main() -> eyre::Result<()> {
         match args.pace {
             Pace::Ack if m.topic == args.frame_topic => {
                 while frames_sent >= acks.acked + args.window {
-                    if let Wait::Stopped = acks.poll(&mut events, Duration::from_millis(100)) {
+                    if let Wait::Stopped = acks.poll(Duration::from_millis(100)) {
                         return Ok(());
                     }
                 }
@@ -134,7 +150,7 @@ fn main() -> eyre::Result<()> {
             Pace::Recorded => {
                 let due = Duration::from_nanos(((m.log_time_ns.saturating_sub(t0)) as f64 / args.speed) as u64);
                 while let Some(left) = due.checked_sub(started.elapsed()) {
-                    if let Wait::Stopped = acks.poll(&mut events, left.min(Duration::from_millis(50))) {
+                    if let Wait::Stopped = acks.poll(left.min(Duration::from_millis(50))) {
                         return Ok(());
                     }
                     if left < Duration::from_millis(1) {
@@ -143,7 +159,7 @@ fn main() -> eyre::Result<()> {
                 }
             }
             _ => {
-                if let Ok(Event::Stop(_)) = events.try_recv() {
+                if let Wait::Stopped = acks.drain() {
                     return Ok(());
                 }
             }
@@ -157,7 +173,7 @@ fn main() -> eyre::Result<()> {
     if args.pace == Pace::Ack {
         let deadline = Instant::now() + Duration::from_secs_f64(args.ack_timeout_s);
         while acks.acked < frames_sent && Instant::now() < deadline {
-            if let Wait::Stopped = acks.poll(&mut events, Duration::from_millis(100)) {
+            if let Wait::Stopped = acks.poll(Duration::from_millis(100)) {
                 break;
             }
         }

@@ -1,13 +1,14 @@
 //! `depth-annotator`: input `frames` (CameraFrame), output `frames` with cleaned
 //! metric depth. `--mode sensor` keeps the camera's depth and marks every pixel
 //! outside [--min-m, --max-m] or not finite as invalid (0). A malformed frame is
-//! reported and dropped; the node never stops on bad input.
+//! reported and dropped; the node never stops on bad input. A frame that needs no
+//! fix is forwarded as received (same Arrow payload and metadata, no re-encoding).
 
 use clap::{Parser, ValueEnum};
 use dora_node_api::{DoraNode, Event};
 use foresight_depth::SensorDepth;
 use foresight_msgs::CameraFrame;
-use foresight_node_kit::{decode, send};
+use foresight_node_kit::{decode, meta_from_params, send, send_array};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Mode {
@@ -43,7 +44,13 @@ fn main() -> eyre::Result<()> {
                     .and_then(|mut f| annotator.annotate(&mut f).map(|s| (f, s)).map_err(|e| e.to_string()));
                 match result {
                     Ok((frame, stats)) => {
-                        send(&mut node, "frames", &frame)?;
+                        if stats.rewritten_px == 0 {
+                            // Nothing to fix: forward the very payload and metadata
+                            // (no re-encoding, and a replay stays byte-identical).
+                            send_array(&mut node, "frames", data.into_inner(), &meta_from_params(&metadata.parameters))?;
+                        } else {
+                            send(&mut node, "frames", &frame)?;
+                        }
                         frames += 1;
                         invalid_px += stats.invalid_px as u64;
                         total_px += stats.total_px as u64;

@@ -50,7 +50,11 @@ fn main() -> eyre::Result<()> {
     let ack = DataId::from("ack".to_string());
     let started = Instant::now();
     let (mut acked, mut failed) = (0u64, 0u64);
+    let mut dropped: std::collections::BTreeMap<String, u64> = Default::default();
     while let Some(event) = events.recv() {
+        for (id, n) in events.drain_drop_counts() {
+            *dropped.entry(id.to_string()).or_default() += n;
+        }
         match event {
             Event::Input { id, metadata, data } => {
                 let meta = meta_from_params(&metadata.parameters);
@@ -72,6 +76,12 @@ fn main() -> eyre::Result<()> {
             Event::Stop(_) => break,
             _ => {}
         }
+    }
+    for (id, n) in events.drain_drop_counts() {
+        *dropped.entry(id.to_string()).or_default() += n;
+    }
+    if dropped.values().any(|n| *n > 0) {
+        eprintln!("recorder: dora dropped inputs before they reached the recorder: {dropped:?}; raise their queue_size");
     }
     let stats = writer.finish()?;
     let secs = started.elapsed().as_secs_f64();

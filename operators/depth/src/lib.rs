@@ -59,6 +59,8 @@ pub struct DepthStats {
     pub invalid_px: usize,
     /// All pixels.
     pub total_px: usize,
+    /// Pixels this annotation rewrote to 0 (0: the frame is passed on unchanged).
+    pub rewritten_px: usize,
 }
 
 impl SensorDepth {
@@ -83,6 +85,7 @@ impl SensorDepth {
         let stats = DepthStats {
             invalid_px: bad + zeros,
             total_px: depth.len(),
+            rewritten_px: bad,
         };
         if bad > 0 {
             let cleaned: Vec<f32> = depth.iter().map(|d| if valid(*d) { *d } else { 0.0 }).collect();
@@ -114,7 +117,7 @@ mod tests {
     fn invalid_pixels_become_zero_and_are_counted() {
         let mut f = frame(Some(vec![1.0, f32::NAN, 12.0, -1.0, 0.0, f32::INFINITY]));
         let stats = SensorDepth::default().annotate(&mut f).unwrap();
-        assert_eq!(stats, DepthStats { invalid_px: 5, total_px: 6 });
+        assert_eq!(stats, DepthStats { invalid_px: 5, total_px: 6, rewritten_px: 4 });
         assert_eq!(&f.depth_m.unwrap()[..], &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         assert_eq!(&f.rgb[..], &[7u8; 18]);
     }
@@ -123,7 +126,8 @@ mod tests {
     fn clean_depth_is_passed_on_without_a_copy() {
         let mut f = frame(Some(vec![0.5; 6]));
         let before = f.depth_m.as_ref().unwrap().as_ptr();
-        SensorDepth::default().annotate(&mut f).unwrap();
+        let stats = SensorDepth::default().annotate(&mut f).unwrap();
+        assert_eq!(stats.rewritten_px, 0);
         assert_eq!(f.depth_m.unwrap().as_ptr(), before);
     }
 

@@ -10,7 +10,7 @@
 
 use dora_node_api::arrow_v59::array::ArrayRef;
 use dora_node_api::dora_core::config::DataId;
-use dora_node_api::{DoraArray, DoraNode, MetadataParameters, Parameter};
+use dora_node_api::{DoraArray, DoraNode, Event, EventStream, MetadataParameters, Parameter};
 use foresight_msgs::{Message, Meta, MetaValue, MsgError};
 
 /// dora's metadata → ours. dora-internal keys are dropped; timestamps become RFC 3339 strings.
@@ -92,6 +92,25 @@ pub fn send_array(node: &mut DoraNode, output: &str, array: ArrayRef, meta: &Met
         DoraArray::from(array),
     )
     .map_err(|e| eyre::eyre!("sending on `{output}`: {e}"))
+}
+
+/// Move the event stream to its own thread and hand events over a std channel.
+///
+/// For nodes that must wait with a timeout: dora's `recv_timeout` and `try_recv`
+/// abandon the pending receive when they give up, and under load an event that
+/// was in flight at that moment can be lost (seen here with the replay's acks).
+/// A thread that only ever blocks in `recv` loses nothing; the std channel's
+/// `recv_timeout` is cancellation-safe. The channel closes when the stream ends.
+pub fn event_channel(mut events: EventStream) -> std::sync::mpsc::Receiver<Event> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        while let Some(event) = events.recv() {
+            if tx.send(event).is_err() {
+                break;
+            }
+        }
+    });
+    rx
 }
 
 /// Log a warning through dora (shown by `dora run` and `dora logs`).

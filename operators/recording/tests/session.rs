@@ -173,3 +173,16 @@ fn a_file_that_is_not_mcap_is_a_clear_error() {
     let missing = Session::open(dir.path().join("missing.mcap")).unwrap_err().to_string();
     assert!(missing.contains("missing.mcap"), "{missing}");
 }
+
+#[test]
+fn metadata_floats_survive_the_payload_exactly() {
+    // serde_json's default float parser is not exact; the lossless payload must be.
+    let mut meta = Meta::new();
+    let awkward = [-0.19245008972987526f64, 0.1 + 0.2, 1e-300, 154.50966799187808, -0.9622504486493761];
+    meta.insert("values".into(), MetaValue::ListFloat(awkward.to_vec()));
+    let array: arrow::array::ArrayRef = std::sync::Arc::new(arrow::array::Float32Array::from(vec![1.0f32]));
+    let bytes = payload::encode(&array, &meta).unwrap();
+    let (_, back) = payload::decode(&bytes).unwrap();
+    assert_eq!(back, meta);
+    assert_eq!(payload::encode(&array, &back).unwrap(), bytes);
+}
