@@ -64,7 +64,9 @@ fn main() -> eyre::Result<()> {
                 }
             }
             Event::Input { id, .. } if id.as_str() == "tick" => actuator.on_tick(now),
-            Event::Stop(_) => break,
+            // After a stop, dora still yields the inputs it had queued, then ends
+            // the stream: keep reading so none of them is lost.
+            Event::Stop(_) => None,
             _ => None,
         };
         let Some(command) = command else { continue };

@@ -73,7 +73,9 @@ fn main() -> eyre::Result<()> {
                         .map_err(|e| eyre::eyre!("sending ack: {e}"))?;
                 }
             }
-            Event::Stop(_) => break,
+            // After a stop, dora still yields the inputs it had queued, then ends
+            // the stream: keep reading so none of them is lost.
+            Event::Stop(_) => {}
             _ => {}
         }
     }

@@ -126,7 +126,9 @@ fn main() -> eyre::Result<()> {
             Event::Input { id, metadata, data } if id.as_str() == "object_poses" => {
                 decode::<ObjectPoses>(&id, &metadata.parameters, &data).map_err(|e| e.to_string()).and_then(|p| tracker.poses(p))
             }
-            Event::Stop(_) => break,
+            // After a stop, dora still yields the inputs it had queued, then ends
+            // the stream: keep reading so none of them is lost.
+            Event::Stop(_) => Ok(None),
             _ => Ok(None),
         };
         match result {

@@ -1,0 +1,85 @@
+//! End to end: the real default graph (`dataflow.yml`) on the bundled session.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use foresight_msgs::{Message, Tracks};
+use foresight_recording::Session;
+
+const BUNDLED: &str = "recordings/pick-place-v3.mcap";
+
+fn lossless_by_topic(s: &Session) -> BTreeMap<String, Vec<Vec<u8>>> {
+    let mut map: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    for m in s.messages.iter().filter(|m| m.is_lossless()) {
+        map.entry(m.topic.clone()).or_default().push(m.data.clone());
+    }
+    map
+}
+
+#[test]
+fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
+    common::require_binaries(&["camera", "depth-annotator", "tracker", "recorder"]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("annotated.mcap");
+    let root = common::root();
+    let doc = common::rewrite("dataflow.yml", |id, node| match id {
+        "camera" => common::replace_arg(node, "recordings/", &format!("{}/recordings/", root.display())),
+        "recorder" => common::replace_arg(node, "out/annotated.mcap", &out.to_string_lossy()),
+        _ => {}
+    });
+    let log = common::run(&doc, dir.path(), Duration::from_secs(240));
+    assert!(log.contains("camera: replayed"), "the camera did not finish:\n{log}");
+
+    let original = Session::open_intact(root.join(BUNDLED)).unwrap();
+    let replayed = Session::open_intact(&out).unwrap();
+    let (a, b) = (lossless_by_topic(&original), lossless_by_topic(&replayed));
+    // Every recorded topic comes back byte for byte (depth is already clean, so the
+    // annotator forwards frames unchanged).
+    for (topic, payloads) in &a {
+        let got = b.get(topic).unwrap_or_else(|| panic!("topic `{topic}` missing from the replay"));
+        assert_eq!(got.len(), payloads.len(), "`{topic}`: message count");
+        if let Some(i) = payloads.iter().zip(got).position(|(x, y)| x != y) {
+            panic!("`{topic}`: message {i} differs from the original");
+        }
+    }
+    assert_eq!(replayed.info.episodes, original.info.episodes);
+    assert_eq!(replayed.info.cameras, original.info.cameras);
+
+    // Tracks: one per corner frame that has L-1 successors in its episode.
+    let tracks: Vec<Tracks> = replayed
+        .topic("tracks")
+        .map(|m| {
+            let (array, meta) = m.decode().unwrap();
+            Tracks::from_arrow(&array, &meta).unwrap()
+        })
+        .collect();
+    let expected: i64 = original.info.episodes.iter().map(|e| e.steps.unwrap() - 5).sum();
+    assert_eq!(tracks.len() as i64, expected, "tracks per episode = steps - (L - 1)");
+    for t in &tracks {
+        assert_eq!((t.steps, t.camera.as_str()), (6, "corner"));
+        assert_eq!(t.points, 15 * 15, "8 px grid with a 4 px margin on 128 px");
+        // Visible points have metric depth inside the workspace.
+        for p in 0..t.points {
+            for l in 0..t.steps {
+                if t.visible[l * t.points + p] {
+                    let z = t.at(l, p)[2];
+                    assert!(z > 0.05 && z < 10.0, "depth {z} m");
+                }
+            }
+        }
+    }
+    // The arm moves: some tracked points travel more than a pixel over 6 frames.
+    let moving = tracks.iter().any(|t| {
+        (0..t.points).any(|p| {
+            let ([u0, v0, _], [u5, v5, _]) = (t.at(0, p), t.at(5, p));
+            t.visible[5 * t.points + p] && (u5 - u0).hypot(v5 - v0) > 1.0
+        })
+    });
+    assert!(moving, "no tracked point moved");
+    // Foxglove channels are there for viewers.
+    for topic in ["/corner/rgb", "/corner/depth", "/gripperPOV/rgb", "/corner/calibration"] {
+        assert_eq!(replayed.topic(topic).count(), 177, "{topic}");
+    }
+}
