@@ -83,7 +83,17 @@ pub fn run(doc: &Value, dir: &Path, limit: Duration) -> String {
     let yaml = dir.join("dataflow.yml");
     std::fs::write(&yaml, serde_yaml::to_string(doc).expect("serialises")).expect("write yaml");
     let started = Instant::now();
-    let out = Command::new(dora())
+    let mut cmd = Command::new(dora());
+    // Python nodes run with the `python` on PATH: make it the venv's, as
+    // `source .venv/bin/activate` does.
+    if let Some(bin) = dora().parent().filter(|b| b.join("python").exists()) {
+        let path = std::env::var("PATH").unwrap_or_default();
+        cmd.env("PATH", format!("{}:{path}", bin.display()));
+        if let Some(venv) = bin.parent() {
+            cmd.env("VIRTUAL_ENV", venv);
+        }
+    }
+    let out = cmd
         .arg("run")
         .arg(&yaml)
         .arg("--stop-after")
