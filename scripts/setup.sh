@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs what the graph, the simulator and the tests need, on a fresh Debian machine:
+# - Debian: EGL/OpenGL for MuJoCo's offscreen rendering (MUJOCO_GL=egl);
+# - a Python venv at .venv with the dora CLI and Python API, Meta-World and pyarrow
+#   (all pinned: dora 1.1.0 CLI and API must match the Rust dora-node-api 1.1.0);
+# - the Rust workspace in release mode (the node binaries the dataflows run).
+# Safe to run again: every step is skipped when already done.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if command -v apt-get >/dev/null 2>&1 && ! ldconfig -p | grep -q libEGL.so.1; then
+    echo "setup: installing EGL/OpenGL libraries for MuJoCo rendering"
+    SUDO=""
+    [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+    $SUDO apt-get update -qq
+    $SUDO apt-get install -y -qq libegl1 libopengl0 libgl1-mesa-dri >/dev/null
+fi
+
+if [ ! -x .venv/bin/dora ] || ! .venv/bin/python -c "import metaworld, pyarrow, dora" 2>/dev/null; then
+    echo "setup: creating .venv with dora 1.1.0, Meta-World 3.1.1 and pyarrow"
+    python3 -m venv .venv
+    .venv/bin/pip install -q --upgrade pip
+    .venv/bin/pip install -q -r scripts/requirements.txt
+fi
+
+echo "setup: building the workspace (release)"
+cargo build --release --workspace
+echo "setup: done. Activate the environment with: source .venv/bin/activate"
