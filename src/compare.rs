@@ -18,10 +18,17 @@ fn payloads(s: &Session) -> BTreeMap<&str, Vec<&[u8]>> {
 pub fn run(a: &Path, b: &Path, topics: &[String]) -> eyre::Result<ExitCode> {
     let (sa, sb) = (Session::open_intact(a)?, Session::open_intact(b)?);
     let (pa, pb) = (payloads(&sa), payloads(&sb));
-    let wanted: Vec<&str> = if topics.is_empty() { pa.keys().copied().collect() } else { topics.iter().map(String::as_str).collect() };
+    let wanted: Vec<&str> = if topics.is_empty() {
+        pa.keys().copied().collect()
+    } else {
+        topics.iter().map(String::as_str).collect()
+    };
     let mut same = true;
     for topic in wanted {
-        let (x, y) = (pa.get(topic).map_or(&[][..], Vec::as_slice), pb.get(topic).map_or(&[][..], Vec::as_slice));
+        let (x, y) = (
+            pa.get(topic).map_or(&[][..], Vec::as_slice),
+            pb.get(topic).map_or(&[][..], Vec::as_slice),
+        );
         let first_diff = x.iter().zip(y).position(|(p, q)| p != q);
         let verdict = match (first_diff, x.len() == y.len()) {
             (None, true) => "identical".to_string(),
@@ -34,7 +41,11 @@ pub fn run(a: &Path, b: &Path, topics: &[String]) -> eyre::Result<ExitCode> {
             explain(x[i], y[i]);
         }
     }
-    Ok(if same { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if same {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 /// Say what differs between two lossless payloads: metadata keys or the Arrow data.
@@ -46,15 +57,26 @@ fn explain(a: &[u8], b: &[u8]) {
     };
     for key in ma.keys().chain(mb.keys().filter(|k| !ma.contains_key(*k))) {
         if ma.get(key) != mb.get(key) {
-            println!("    metadata `{key}`: {:?} vs {:?}", ma.get(key), mb.get(key));
+            println!(
+                "    metadata `{key}`: {:?} vs {:?}",
+                ma.get(key),
+                mb.get(key)
+            );
         }
     }
     if xa.data_type() != xb.data_type() {
-        println!("    data type: {:?} vs {:?}", xa.data_type(), xb.data_type());
+        println!(
+            "    data type: {:?} vs {:?}",
+            xa.data_type(),
+            xb.data_type()
+        );
     } else if xa.to_data() != xb.to_data() {
         println!("    same type, different values");
     } else {
-        println!("    same metadata and values, different encoding ({} vs {} bytes)", a.len(), b.len());
+        println!(
+            "    same metadata and values, different encoding ({} vs {} bytes)",
+            a.len(),
+            b.len()
+        );
     }
 }
-

@@ -14,13 +14,24 @@ pub fn run(path: &Path) -> eyre::Result<ExitCode> {
         e.0 += 1;
         e.1 += m.data.len();
     }
-    println!("{}: {} messages{}", path.display(), s.messages.len(), if s.finished { "" } else { " (unfinished)" });
-    println!("{:<28} {:>8} {:>12}  encoding", "topic", "messages", "bytes");
+    println!(
+        "{}: {} messages{}",
+        path.display(),
+        s.messages.len(),
+        if s.finished { "" } else { " (unfinished)" }
+    );
+    println!(
+        "{:<28} {:>8} {:>12}  encoding",
+        "topic", "messages", "bytes"
+    );
     for (topic, (n, bytes, enc)) in &topics {
         println!("{topic:<28} {n:>8} {bytes:>12}  {enc}");
     }
     for (name, (w, h, k)) in &s.info.cameras {
-        println!("camera {name}: {w}x{h} px, fx {:.2} fy {:.2} cx {:.2} cy {:.2} px", k.fx_px, k.fy_px, k.cx_px, k.cy_px);
+        println!(
+            "camera {name}: {w}x{h} px, fx {:.2} fy {:.2} cx {:.2} cy {:.2} px",
+            k.fx_px, k.fy_px, k.cx_px, k.cy_px
+        );
     }
     for e in &s.info.episodes {
         let outcome = match e.success {
@@ -29,7 +40,10 @@ pub fn run(path: &Path) -> eyre::Result<ExitCode> {
             None => "not ended",
         };
         let steps = e.steps.map(|n| format!("{n} steps")).unwrap_or_default();
-        println!("episode {}: {} \"{}\" {outcome} {steps}", e.episode, e.task, e.instruction);
+        println!(
+            "episode {}: {} \"{}\" {outcome} {steps}",
+            e.episode, e.task, e.instruction
+        );
     }
     if let Some(rate) = s.info.success_rate() {
         println!("success rate: {:.1} %", rate * 100.0);
@@ -59,10 +73,18 @@ pub fn dump(path: &Path, topic: &str) -> eyre::Result<ExitCode> {
             }
             Err(_) => ("-".into(), "-".into()),
         };
-        println!("{:>20} {:>16} episode {episode:>3} step {step:>4} {:>8} bytes", m.log_time_ns, m.publish_time_ns, m.data.len());
+        println!(
+            "{:>20} {:>16} episode {episode:>3} step {step:>4} {:>8} bytes",
+            m.log_time_ns,
+            m.publish_time_ns,
+            m.data.len()
+        );
     }
     if n == 0 {
-        eyre::bail!("{}: no messages on `{topic}`; `foresight inspect` lists the topics", path.display());
+        eyre::bail!(
+            "{}: no messages on `{topic}`; `foresight inspect` lists the topics",
+            path.display()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

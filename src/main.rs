@@ -15,7 +15,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "foresight", version, about = "3D Foresight on dora: sessions, benchmarks")]
+#[command(
+    name = "foresight",
+    version,
+    about = "3D Foresight on dora: sessions, benchmarks"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

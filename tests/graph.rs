@@ -25,12 +25,19 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     let out = dir.path().join("annotated.mcap");
     let root = common::root();
     let doc = common::rewrite("dataflow.yml", |id, node| match id {
-        "camera" => common::replace_arg(node, "recordings/", &format!("{}/recordings/", root.display())),
+        "camera" => common::replace_arg(
+            node,
+            "recordings/",
+            &format!("{}/recordings/", root.display()),
+        ),
         "recorder" => common::replace_arg(node, "out/annotated.mcap", &out.to_string_lossy()),
         _ => {}
     });
     let log = common::run(&doc, dir.path(), Duration::from_secs(240));
-    assert!(log.contains("camera: replayed"), "the camera did not finish:\n{log}");
+    assert!(
+        log.contains("camera: replayed"),
+        "the camera did not finish:\n{log}"
+    );
 
     let original = Session::open_intact(root.join(BUNDLED)).unwrap();
     let replayed = Session::open_intact(&out).unwrap();
@@ -38,7 +45,9 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     // Every recorded topic comes back byte for byte (depth is already clean, so the
     // annotator forwards frames unchanged).
     for (topic, payloads) in &a {
-        let got = b.get(topic).unwrap_or_else(|| panic!("topic `{topic}` missing from the replay"));
+        let got = b
+            .get(topic)
+            .unwrap_or_else(|| panic!("topic `{topic}` missing from the replay"));
         assert_eq!(got.len(), payloads.len(), "`{topic}`: message count");
         if let Some(i) = payloads.iter().zip(got).position(|(x, y)| x != y) {
             panic!("`{topic}`: message {i} differs from the original");
@@ -55,8 +64,17 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
             Tracks::from_arrow(&array, &meta).unwrap()
         })
         .collect();
-    let expected: i64 = original.info.episodes.iter().map(|e| e.steps.unwrap() - 5).sum();
-    assert_eq!(tracks.len() as i64, expected, "tracks per episode = steps - (L - 1)");
+    let expected: i64 = original
+        .info
+        .episodes
+        .iter()
+        .map(|e| e.steps.unwrap() - 5)
+        .sum();
+    assert_eq!(
+        tracks.len() as i64,
+        expected,
+        "tracks per episode = steps - (L - 1)"
+    );
     for t in &tracks {
         assert_eq!((t.steps, t.camera.as_str()), (6, "corner"));
         assert_eq!(t.points, 15 * 15, "8 px grid with a 4 px margin on 128 px");
@@ -79,7 +97,12 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     });
     assert!(moving, "no tracked point moved");
     // Foxglove channels are there for viewers.
-    for topic in ["/corner/rgb", "/corner/depth", "/gripperPOV/rgb", "/corner/calibration"] {
+    for topic in [
+        "/corner/rgb",
+        "/corner/depth",
+        "/gripperPOV/rgb",
+        "/corner/calibration",
+    ] {
         assert_eq!(replayed.topic(topic).count(), 177, "{topic}");
     }
 }

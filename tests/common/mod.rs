@@ -45,16 +45,23 @@ pub fn rewrite(dataflow: &str, mut edit: impl FnMut(&str, &mut serde_yaml::Mappi
     let dir = path.parent().expect("dataflow has a folder").to_path_buf();
     let text = std::fs::read_to_string(&path).expect("dataflow readable");
     let mut doc: Value = serde_yaml::from_str(&text).expect("dataflow is YAML");
-    let nodes = doc.get_mut("nodes").and_then(Value::as_sequence_mut).expect("nodes list");
+    let nodes = doc
+        .get_mut("nodes")
+        .and_then(Value::as_sequence_mut)
+        .expect("nodes list");
     for node in nodes {
         let map = node.as_mapping_mut().expect("node mapping");
         map.remove("build");
-        if let Some(Value::String(p)) = map.get_mut("path") {
-            if !p.starts_with('/') {
-                *p = dir.join(&*p).to_string_lossy().into_owned();
-            }
+        if let Some(Value::String(p)) = map.get_mut("path")
+            && !p.starts_with('/')
+        {
+            *p = dir.join(&*p).to_string_lossy().into_owned();
         }
-        let id = map.get("id").and_then(Value::as_str).unwrap_or_default().to_string();
+        let id = map
+            .get("id")
+            .and_then(Value::as_str)
+            .unwrap_or_default()
+            .to_string();
         edit(&id, map);
     }
     doc
@@ -100,9 +107,25 @@ pub fn run(doc: &Value, dir: &Path, limit: Duration) -> String {
         .arg(format!("{}s", limit.as_secs()))
         .current_dir(dir)
         .output()
-        .unwrap_or_else(|e| panic!("cannot start `{}`: {e}; install the dora CLI (README, Setup)", dora().display()));
-    let log = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "dora run failed ({}):\n{log}", out.status);
-    assert!(started.elapsed() < limit, "dora run hit the {limit:?} limit:\n{log}");
+        .unwrap_or_else(|e| {
+            panic!(
+                "cannot start `{}`: {e}; install the dora CLI (README, Setup)",
+                dora().display()
+            )
+        });
+    let log = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.status.success(),
+        "dora run failed ({}):\n{log}",
+        out.status
+    );
+    assert!(
+        started.elapsed() < limit,
+        "dora run hit the {limit:?} limit:\n{log}"
+    );
     log
 }

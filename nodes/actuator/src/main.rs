@@ -28,10 +28,20 @@ struct Args {
     #[arg(long, value_enum, default_value = "sim")]
     mode: Mode,
     /// Lower bound per action dimension (arm dims, then gripper).
-    #[arg(long, value_delimiter = ',', default_value = "-1,-1,-1,-1", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "-1,-1,-1,-1",
+        allow_hyphen_values = true
+    )]
     min: Vec<f32>,
     /// Upper bound per action dimension.
-    #[arg(long, value_delimiter = ',', default_value = "1,1,1,1", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1,1,1,1",
+        allow_hyphen_values = true
+    )]
     max: Vec<f32>,
     /// Hold when the newest action is older than this, milliseconds.
     #[arg(long, default_value_t = 500)]
@@ -71,7 +81,9 @@ fn main() -> eyre::Result<()> {
         };
         let Some(command) = command else { continue };
         let header = match &command {
-            Command::Execute { header, clamped, .. } => {
+            Command::Execute {
+                header, clamped, ..
+            } => {
                 executed += 1;
                 clamped_total += *clamped as u64;
                 *header
@@ -84,11 +96,22 @@ fn main() -> eyre::Result<()> {
         };
         last_header = header;
         if args.mode == Mode::Log {
-            println!("actuator: step {} of episode {}: {:?}", header.step, header.episode, command.action());
+            println!(
+                "actuator: step {} of episode {}: {:?}",
+                header.step,
+                header.episode,
+                command.action()
+            );
         }
-        let out = ActionChunk { header, arm_dims, values: command.action().to_vec() };
+        let out = ActionChunk {
+            header,
+            arm_dims,
+            values: command.action().to_vec(),
+        };
         send(&mut node, "command", &out)?;
     }
-    println!("actuator: {executed} actions executed ({clamped_total} values clamped), {holds} holds, {rejected} rejected");
+    println!(
+        "actuator: {executed} actions executed ({clamped_total} values clamped), {holds} holds, {rejected} rejected"
+    );
     Ok(())
 }

@@ -37,7 +37,10 @@ enum Pace {
 
 /// Settings (the `args:` of the node in the dataflow YAML).
 #[derive(Debug, Parser)]
-#[command(name = "camera", about = "Camera source node of the 3D Foresight graph")]
+#[command(
+    name = "camera",
+    about = "Camera source node of the 3D Foresight graph"
+)]
 struct Args {
     /// Where frames come from.
     #[arg(long, value_enum, default_value = "replay")]
@@ -81,7 +84,10 @@ impl Acks {
     fn poll(&mut self, timeout: Duration) -> Wait {
         match self.events.recv_timeout(timeout) {
             Ok(Event::Input { id, data, .. }) if id.as_str() == "ack" => {
-                if let Some(n) = dora_node_api::into_vec::<u64>(&data).ok().and_then(|v| v.last().copied()) {
+                if let Some(n) = dora_node_api::into_vec::<u64>(&data)
+                    .ok()
+                    .and_then(|v| v.last().copied())
+                {
                     self.acked = self.acked.max(n);
                 }
                 Wait::Ready
@@ -96,7 +102,10 @@ impl Acks {
         while let Ok(event) = self.events.try_recv() {
             match event {
                 Event::Input { id, data, .. } if id.as_str() == "ack" => {
-                    if let Some(n) = dora_node_api::into_vec::<u64>(&data).ok().and_then(|v| v.last().copied()) {
+                    if let Some(n) = dora_node_api::into_vec::<u64>(&data)
+                        .ok()
+                        .and_then(|v| v.last().copied())
+                    {
                         self.acked = self.acked.max(n);
                     }
                 }
@@ -114,7 +123,10 @@ fn main() -> eyre::Result<()> {
         bail!("--speed {} must be a positive number", args.speed);
     }
     let session = Session::open(&args.session).wrap_err_with(|| {
-        format!("camera: cannot replay {}; record one with `dora run dataflows/collect.yml`", args.session.display())
+        format!(
+            "camera: cannot replay {}; record one with `dora run dataflows/collect.yml`",
+            args.session.display()
+        )
     })?;
     if let Some(d) = &session.damage {
         eprintln!(
@@ -131,10 +143,17 @@ fn main() -> eyre::Result<()> {
         .filter(|m| m.is_lossless() && (args.topics.is_empty() || args.topics.contains(&m.topic)))
         .collect();
     if messages.is_empty() {
-        bail!("{}: no lossless messages to replay (topics filter: {:?})", args.session.display(), args.topics);
+        bail!(
+            "{}: no lossless messages to replay (topics filter: {:?})",
+            args.session.display(),
+            args.topics
+        );
     }
     let (mut node, events) = DoraNode::init_from_env()?;
-    let mut acks = Acks { acked: 0, events: event_channel(events) };
+    let mut acks = Acks {
+        acked: 0,
+        events: event_channel(events),
+    };
     let mut frames_sent = 0u64;
     let started = Instant::now();
     let t0 = messages[0].log_time_ns;
@@ -148,7 +167,9 @@ fn main() -> eyre::Result<()> {
                 }
             }
             Pace::Recorded => {
-                let due = Duration::from_nanos(((m.log_time_ns.saturating_sub(t0)) as f64 / args.speed) as u64);
+                let due = Duration::from_nanos(
+                    ((m.log_time_ns.saturating_sub(t0)) as f64 / args.speed) as u64,
+                );
                 while let Some(left) = due.checked_sub(started.elapsed()) {
                     if let Wait::Stopped = acks.poll(left.min(Duration::from_millis(50))) {
                         return Ok(());
@@ -178,7 +199,10 @@ fn main() -> eyre::Result<()> {
             }
         }
         if acks.acked < frames_sent {
-            eprintln!("camera: only {} of {frames_sent} frames were acknowledged", acks.acked);
+            eprintln!(
+                "camera: only {} of {frames_sent} frames were acknowledged",
+                acks.acked
+            );
         }
     }
     let secs = started.elapsed().as_secs_f64();

@@ -13,11 +13,14 @@ use clap::Parser;
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Event, MetadataParameters};
 use eyre::Context;
-use foresight_node_kit::meta_from_params;
+use foresight_node_kit::{Timings, meta_from_params};
 use foresight_recording::{SessionWriter, WriterOptions};
 
 #[derive(Debug, Parser)]
-#[command(name = "recorder", about = "MCAP recorder node of the 3D Foresight graph")]
+#[command(
+    name = "recorder",
+    about = "MCAP recorder node of the 3D Foresight graph"
+)]
 struct Args {
     /// The session file to write (its folder is created).
     #[arg(long, default_value = "out/session.mcap")]
@@ -34,7 +37,10 @@ struct Args {
 }
 
 fn now_ns() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
 }
 
 fn main() -> eyre::Result<()> {
@@ -44,12 +50,17 @@ fn main() -> eyre::Result<()> {
         foxglove_images: !args.no_foxglove_images,
         ..WriterOptions::default()
     };
-    let mut writer = SessionWriter::create(&args.out, options)
-        .wrap_err_with(|| format!("recorder: cannot write {}; pass another --out", args.out.display()))?;
+    let mut writer = SessionWriter::create(&args.out, options).wrap_err_with(|| {
+        format!(
+            "recorder: cannot write {}; pass another --out",
+            args.out.display()
+        )
+    })?;
     let (mut node, mut events) = DoraNode::init_from_env()?;
     let ack = DataId::from("ack".to_string());
     let started = Instant::now();
     let (mut acked, mut failed) = (0u64, 0u64);
+    let mut timings = Timings::default();
     let mut dropped: std::collections::BTreeMap<String, u64> = Default::default();
     while let Some(event) = events.recv() {
         for (id, n) in events.drain_drop_counts() {
@@ -57,8 +68,12 @@ fn main() -> eyre::Result<()> {
         }
         match event {
             Event::Input { id, metadata, data } => {
+                timings.hop(id.as_str(), &metadata);
+                let started = Instant::now();
                 let meta = meta_from_params(&metadata.parameters);
-                match writer.write(id.as_str(), data.as_array(), &meta, now_ns()) {
+                let written = writer.write(id.as_str(), data.as_array(), &meta, now_ns());
+                timings.add("busy", started.elapsed());
+                match written {
                     Ok(()) => {}
                     Err(e) => {
                         // A message that cannot be encoded is reported, not fatal:
@@ -83,7 +98,9 @@ fn main() -> eyre::Result<()> {
         *dropped.entry(id.to_string()).or_default() += n;
     }
     if dropped.values().any(|n| *n > 0) {
-        eprintln!("recorder: dora dropped inputs before they reached the recorder: {dropped:?}; raise their queue_size");
+        eprintln!(
+            "recorder: dora dropped inputs before they reached the recorder: {dropped:?}; raise their queue_size"
+        );
     }
     let stats = writer.finish()?;
     let secs = started.elapsed().as_secs_f64();
@@ -96,5 +113,6 @@ fn main() -> eyre::Result<()> {
         stats.message_bytes as f64 / 1e6 / secs.max(1e-9),
         args.out.display()
     );
+    timings.print("recorder");
     Ok(())
 }

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use clap::{Parser, ValueEnum};
 use dora_node_api::{DoraNode, Event};
 use foresight_msgs::{CameraFrame, ObjectPoses, Tracks};
-use foresight_node_kit::{decode, send};
+use foresight_node_kit::{Timings, decode, send};
 use foresight_tracking::{GtConfig, GtTracker, LkConfig, LkTracker};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -20,7 +20,10 @@ enum Mode {
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "tracker", about = "3-D point tracker node of the 3D Foresight graph")]
+#[command(
+    name = "tracker",
+    about = "3-D point tracker node of the 3D Foresight graph"
+)]
 struct Args {
     /// Tracking method.
     #[arg(long, value_enum, default_value = "lk")]
@@ -46,8 +49,12 @@ struct Args {
 }
 
 enum Tracker {
-    Lk(LkTracker),
-    Gt(GtTracker, BTreeMap<(i64, i64), CameraFrame>, BTreeMap<(i64, i64), ObjectPoses>),
+    Lk(Box<LkTracker>),
+    Gt(
+        GtTracker,
+        BTreeMap<(i64, i64), CameraFrame>,
+        BTreeMap<(i64, i64), ObjectPoses>,
+    ),
 }
 
 impl Tracker {
@@ -70,7 +77,9 @@ impl Tracker {
 
     /// Pair frames and poses of the same step (they arrive on separate inputs).
     fn match_gt(&mut self) -> Result<Option<Tracks>, String> {
-        let Self::Gt(t, frames, poses) = self else { return Ok(None) };
+        let Self::Gt(t, frames, poses) = self else {
+            return Ok(None);
+        };
         let Some(key) = frames.keys().find(|k| poses.contains_key(k)).copied() else {
             // Bound the waiting room: a step whose partner never comes is dropped.
             while frames.len() > 64 {
@@ -94,13 +103,13 @@ impl Tracker {
 fn main() -> eyre::Result<()> {
     let args = Args::parse();
     let mut tracker = match args.mode {
-        Mode::Lk => Tracker::Lk(LkTracker::new(LkConfig {
+        Mode::Lk => Tracker::Lk(Box::new(LkTracker::new(LkConfig {
             steps: args.steps,
             grid_step_px: args.grid_step_px,
             window_px: args.window_px,
             levels: args.levels,
             ..LkConfig::default()
-        })?),
+        })?)),
         Mode::Gt => Tracker::Gt(
             GtTracker::new(GtConfig {
                 steps: args.steps,
@@ -114,17 +123,21 @@ fn main() -> eyre::Result<()> {
     };
     let (mut node, mut events) = DoraNode::init_from_env()?;
     let (mut emitted, mut dropped) = (0u64, 0u64);
+    let mut timings = Timings::default();
     while let Some(event) = events.recv() {
         let result = match event {
             Event::Input { id, metadata, data } if id.as_str() == "frames" => {
+                timings.hop("frames", &metadata);
                 match decode::<CameraFrame>(&id, &metadata.parameters, &data) {
-                    Ok(f) if f.camera == args.camera => tracker.frame(f),
+                    Ok(f) if f.camera == args.camera => timings.busy("busy", || tracker.frame(f)),
                     Ok(_) => Ok(None),
                     Err(e) => Err(e.to_string()),
                 }
             }
             Event::Input { id, metadata, data } if id.as_str() == "object_poses" => {
-                decode::<ObjectPoses>(&id, &metadata.parameters, &data).map_err(|e| e.to_string()).and_then(|p| tracker.poses(p))
+                decode::<ObjectPoses>(&id, &metadata.parameters, &data)
+                    .map_err(|e| e.to_string())
+                    .and_then(|p| tracker.poses(p))
             }
             // After a stop, dora still yields the inputs it had queued, then ends
             // the stream: keep reading so none of them is lost.
@@ -143,6 +156,9 @@ fn main() -> eyre::Result<()> {
             }
         }
     }
-    println!("tracker: {emitted} tracks of camera `{}` emitted, {dropped} inputs dropped", args.camera);
+    println!(
+        "tracker: {emitted} tracks of camera `{}` emitted, {dropped} inputs dropped",
+        args.camera
+    );
     Ok(())
 }

@@ -21,7 +21,9 @@ pub struct Limits {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum LimitsError {
     /// `min` and `max` differ in length.
-    #[error("limits: {min} lower bounds but {max} upper bounds; give one pair per action dimension")]
+    #[error(
+        "limits: {min} lower bounds but {max} upper bounds; give one pair per action dimension"
+    )]
     Mismatch {
         /// Number of lower bounds.
         min: usize,
@@ -44,11 +46,18 @@ impl Limits {
     /// Checked limits.
     pub fn new(min: Vec<f32>, max: Vec<f32>) -> Result<Self, LimitsError> {
         if min.len() != max.len() {
-            return Err(LimitsError::Mismatch { min: min.len(), max: max.len() });
+            return Err(LimitsError::Mismatch {
+                min: min.len(),
+                max: max.len(),
+            });
         }
         for (dim, (lo, hi)) in min.iter().zip(&max).enumerate() {
             if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                return Err(LimitsError::Inverted { dim, lo: *lo, hi: *hi });
+                return Err(LimitsError::Inverted {
+                    dim,
+                    lo: *lo,
+                    hi: *hi,
+                });
             }
         }
         Ok(Self { min, max })
@@ -56,7 +65,10 @@ impl Limits {
 
     /// Symmetric limits [-bound, bound] on `dims` dimensions (Meta-World: 4 dims, 1.0).
     pub fn symmetric(dims: usize, bound: f32) -> Self {
-        Self { min: vec![-bound; dims], max: vec![bound; dims] }
+        Self {
+            min: vec![-bound; dims],
+            max: vec![bound; dims],
+        }
     }
 }
 
@@ -149,7 +161,10 @@ impl Actuator {
     /// last executed one (out of order: ignored).
     pub fn on_chunk(&mut self, chunk: &ActionChunk, now_ns: u64) -> Option<Command> {
         if chunk.width() != self.dims() {
-            return Some(self.hold(HoldReason::WrongWidth { got: chunk.width(), expected: self.dims() }));
+            return Some(self.hold(HoldReason::WrongWidth {
+                got: chunk.width(),
+                expected: self.dims(),
+            }));
         }
         if let Some(last) = self.last_header {
             let h = chunk.header;
@@ -174,7 +189,11 @@ impl Actuator {
         self.last_action_ns = Some(now_ns);
         self.last_header = Some(chunk.header);
         self.holding = false;
-        Some(Command::Execute { action, header: chunk.header, clamped })
+        Some(Command::Execute {
+            action,
+            header: chunk.header,
+            clamped,
+        })
     }
 
     /// A control tick at `now_ns`: `Some(Hold)` when the newest action has just
@@ -186,7 +205,9 @@ impl Actuator {
         if age_ns <= self.deadline_ns || self.holding {
             return None;
         }
-        Some(self.hold(HoldReason::Stale { age_ns: Some(age_ns) }))
+        Some(self.hold(HoldReason::Stale {
+            age_ns: Some(age_ns),
+        }))
     }
 
     /// Whether the last command was a hold.
@@ -201,7 +222,11 @@ mod tests {
 
     fn chunk(step: i64, rows: &[[f32; 4]]) -> ActionChunk {
         ActionChunk {
-            header: Header { stamp_ns: 0, episode: 0, step },
+            header: Header {
+                stamp_ns: 0,
+                episode: 0,
+                step,
+            },
             arm_dims: 3,
             values: rows.iter().flatten().copied().collect(),
         }
@@ -211,9 +236,22 @@ mod tests {
 
     #[test]
     fn actions_are_clamped_to_the_limits() {
-        let mut a = Actuator::new(Limits::new(vec![-1.0, -0.5, -1.0, -1.0], vec![1.0, 0.5, 1.0, 1.0]).unwrap(), 100 * MS, -1.0);
-        let cmd = a.on_chunk(&chunk(0, &[[2.0, -0.7, 0.3, 5.0], [9.0, 9.0, 9.0, 9.0]]), 0).unwrap();
-        assert_eq!(cmd, Command::Execute { action: vec![1.0, -0.5, 0.3, 1.0], header: chunk(0, &[]).header, clamped: 3 });
+        let mut a = Actuator::new(
+            Limits::new(vec![-1.0, -0.5, -1.0, -1.0], vec![1.0, 0.5, 1.0, 1.0]).unwrap(),
+            100 * MS,
+            -1.0,
+        );
+        let cmd = a
+            .on_chunk(&chunk(0, &[[2.0, -0.7, 0.3, 5.0], [9.0, 9.0, 9.0, 9.0]]), 0)
+            .unwrap();
+        assert_eq!(
+            cmd,
+            Command::Execute {
+                action: vec![1.0, -0.5, 0.3, 1.0],
+                header: chunk(0, &[]).header,
+                clamped: 3
+            }
+        );
     }
 
     #[test]
@@ -223,14 +261,27 @@ mod tests {
         assert_eq!(a.on_tick(0), None);
         a.on_chunk(&chunk(0, &[[0.5, 0.5, 0.5, 0.8]]), 10 * MS);
         assert_eq!(a.on_tick(60 * MS), None);
-        assert_eq!(a.on_tick(110 * MS), None, "exactly at the deadline is still fresh");
+        assert_eq!(
+            a.on_tick(110 * MS),
+            None,
+            "exactly at the deadline is still fresh"
+        );
         let hold = a.on_tick(111 * MS).unwrap();
         assert_eq!(hold.action(), &[0.0, 0.0, 0.0, 0.8]);
-        assert!(matches!(hold, Command::Hold { reason: HoldReason::Stale { age_ns: Some(a) }, .. } if a == 101 * MS));
+        assert!(
+            matches!(hold, Command::Hold { reason: HoldReason::Stale { age_ns: Some(a) }, .. } if a == 101 * MS)
+        );
         assert!(a.is_holding());
-        assert_eq!(a.on_tick(200 * MS), None, "the hold is sent once per stale period");
+        assert_eq!(
+            a.on_tick(200 * MS),
+            None,
+            "the hold is sent once per stale period"
+        );
         // A fresh chunk resumes execution; staleness is measured from it again.
-        assert!(matches!(a.on_chunk(&chunk(1, &[[0.1, 0.0, 0.0, 0.8]]), 220 * MS), Some(Command::Execute { .. })));
+        assert!(matches!(
+            a.on_chunk(&chunk(1, &[[0.1, 0.0, 0.0, 0.8]]), 220 * MS),
+            Some(Command::Execute { .. })
+        ));
         assert!(!a.is_holding());
         assert_eq!(a.on_tick(300 * MS), None);
         assert!(a.on_tick(321 * MS).is_some());
@@ -241,15 +292,34 @@ mod tests {
         let mut a = Actuator::new(Limits::symmetric(4, 1.0), 100 * MS, 0.0);
         a.on_chunk(&chunk(5, &[[0.1, 0.1, 0.1, 0.5]]), 0);
         assert_eq!(a.on_chunk(&chunk(4, &[[1.0, 1.0, 1.0, 1.0]]), 1), None);
-        let wide = ActionChunk { header: Header::default(), arm_dims: 6, values: vec![1.0; 7] };
+        let wide = ActionChunk {
+            header: Header::default(),
+            arm_dims: 6,
+            values: vec![1.0; 7],
+        };
         let cmd = a.on_chunk(&wide, 2).unwrap();
-        assert!(matches!(cmd, Command::Hold { reason: HoldReason::WrongWidth { got: 7, expected: 4 }, .. }));
+        assert!(matches!(
+            cmd,
+            Command::Hold {
+                reason: HoldReason::WrongWidth {
+                    got: 7,
+                    expected: 4
+                },
+                ..
+            }
+        ));
         assert_eq!(cmd.action(), &[0.0, 0.0, 0.0, 0.5]);
     }
 
     #[test]
     fn bad_limits_are_rejected() {
-        assert_eq!(Limits::new(vec![0.0], vec![1.0, 2.0]), Err(LimitsError::Mismatch { min: 1, max: 2 }));
-        assert!(matches!(Limits::new(vec![1.0], vec![0.0]), Err(LimitsError::Inverted { dim: 0, .. })));
+        assert_eq!(
+            Limits::new(vec![0.0], vec![1.0, 2.0]),
+            Err(LimitsError::Mismatch { min: 1, max: 2 })
+        );
+        assert!(matches!(
+            Limits::new(vec![1.0], vec![0.0]),
+            Err(LimitsError::Inverted { dim: 0, .. })
+        ));
     }
 }

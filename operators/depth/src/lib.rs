@@ -37,7 +37,9 @@ impl Default for SensorDepth {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum DepthError {
     /// `sensor` mode needs a depth image.
-    #[error("camera `{camera}` sent a frame without depth; use a camera with depth or a monocular depth mode")]
+    #[error(
+        "camera `{camera}` sent a frame without depth; use a camera with depth or a monocular depth mode"
+    )]
     NoDepth {
         /// The camera.
         camera: String,
@@ -88,7 +90,10 @@ impl SensorDepth {
             rewritten_px: bad,
         };
         if bad > 0 {
-            let cleaned: Vec<f32> = depth.iter().map(|d| if valid(*d) { *d } else { 0.0 }).collect();
+            let cleaned: Vec<f32> = depth
+                .iter()
+                .map(|d| if valid(*d) { *d } else { 0.0 })
+                .collect();
             frame.depth_m = Some(cleaned.into());
         }
         Ok(stats)
@@ -117,7 +122,14 @@ mod tests {
     fn invalid_pixels_become_zero_and_are_counted() {
         let mut f = frame(Some(vec![1.0, f32::NAN, 12.0, -1.0, 0.0, f32::INFINITY]));
         let stats = SensorDepth::default().annotate(&mut f).unwrap();
-        assert_eq!(stats, DepthStats { invalid_px: 5, total_px: 6, rewritten_px: 4 });
+        assert_eq!(
+            stats,
+            DepthStats {
+                invalid_px: 5,
+                total_px: 6,
+                rewritten_px: 4
+            }
+        );
         assert_eq!(&f.depth_m.unwrap()[..], &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         assert_eq!(&f.rgb[..], &[7u8; 18]);
     }
@@ -133,7 +145,9 @@ mod tests {
 
     #[test]
     fn missing_depth_and_bad_range_are_errors() {
-        let err = SensorDepth::default().annotate(&mut frame(None)).unwrap_err();
+        let err = SensorDepth::default()
+            .annotate(&mut frame(None))
+            .unwrap_err();
         assert!(err.to_string().contains("corner"));
         assert!(SensorDepth::new(2.0, 1.0).is_err());
         assert!(SensorDepth::new(0.0, f32::NAN).is_err());

@@ -6,7 +6,9 @@ use arrow::datatypes::{DataType, Float32Type, UInt8Type};
 use std::sync::Arc;
 
 use crate::meta::MetaReader;
-use crate::util::{check_len, f32_array, flat, list_of, list_row0, null_list, one_row_struct, struct_of};
+use crate::util::{
+    check_len, f32_array, flat, list_of, list_row0, null_list, one_row_struct, struct_of,
+};
 use crate::{Header, Message, Meta, MetaValue, MsgError};
 
 /// Pinhole intrinsics in pixels (principal point measured from the top-left pixel's corner).
@@ -95,7 +97,12 @@ impl Message for CameraFrame {
         meta.insert("encoding".into(), MetaValue::Str("rgb8".into()));
         meta.insert("depth_encoding".into(), MetaValue::Str("32FC1".into()));
         let k = &self.intrinsics;
-        for (key, v) in [("fx_px", k.fx_px), ("fy_px", k.fy_px), ("cx_px", k.cx_px), ("cy_px", k.cy_px)] {
+        for (key, v) in [
+            ("fx_px", k.fx_px),
+            ("fy_px", k.fy_px),
+            ("cx_px", k.cx_px),
+            ("cy_px", k.cy_px),
+        ] {
             meta.insert(key.into(), MetaValue::Float(v));
         }
         meta.insert(

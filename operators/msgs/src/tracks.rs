@@ -4,7 +4,10 @@ use arrow::array::{Array, ArrayRef, BooleanArray};
 use arrow::datatypes::Float32Type;
 
 use crate::meta::MetaReader;
-use crate::util::{bool_array, check_len, f32_array, flat, list_of, list_row0, one_row_struct, struct_of, wrong_type};
+use crate::util::{
+    bool_array, check_len, f32_array, flat, list_of, list_row0, one_row_struct, struct_of,
+    wrong_type,
+};
 use crate::{Header, Message, Meta, MetaValue, MsgError};
 
 /// Tracks of `points` points over `steps` frames, starting at the frame in `header`.

@@ -10,7 +10,12 @@ use arrow::datatypes::{ArrowPrimitiveType, DataType, Field};
 
 use crate::MsgError;
 
-pub(crate) fn wrong_type(msg: &'static str, field: &str, expected: &str, found: &DataType) -> MsgError {
+pub(crate) fn wrong_type(
+    msg: &'static str,
+    field: &str,
+    expected: &str,
+    found: &DataType,
+) -> MsgError {
     MsgError::WrongType {
         msg,
         field: field.to_string(),
@@ -19,7 +24,12 @@ pub(crate) fn wrong_type(msg: &'static str, field: &str, expected: &str, found: 
     }
 }
 
-pub(crate) fn check_len(msg: &'static str, field: &str, expected: usize, found: usize) -> Result<(), MsgError> {
+pub(crate) fn check_len(
+    msg: &'static str,
+    field: &str,
+    expected: usize,
+    found: usize,
+) -> Result<(), MsgError> {
     if expected == found {
         Ok(())
     } else {
@@ -41,7 +51,14 @@ pub(crate) fn flat<T: ArrowPrimitiveType>(
     let typed = array
         .as_any()
         .downcast_ref::<PrimitiveArray<T>>()
-        .ok_or_else(|| wrong_type(msg, field, &format!("{:?}", T::DATA_TYPE), array.data_type()))?;
+        .ok_or_else(|| {
+            wrong_type(
+                msg,
+                field,
+                &format!("{:?}", T::DATA_TYPE),
+                array.data_type(),
+            )
+        })?;
     if typed.null_count() > 0 {
         return Err(MsgError::Invalid {
             msg,
@@ -53,7 +70,10 @@ pub(crate) fn flat<T: ArrowPrimitiveType>(
 }
 
 /// A one-row struct array, with a named error otherwise.
-pub(crate) fn one_row_struct<'a>(msg: &'static str, array: &'a ArrayRef) -> Result<&'a StructArray, MsgError> {
+pub(crate) fn one_row_struct<'a>(
+    msg: &'static str,
+    array: &'a ArrayRef,
+) -> Result<&'a StructArray, MsgError> {
     let s = array
         .as_any()
         .downcast_ref::<StructArray>()
@@ -62,7 +82,11 @@ pub(crate) fn one_row_struct<'a>(msg: &'static str, array: &'a ArrayRef) -> Resu
     Ok(s)
 }
 
-pub(crate) fn column<'a>(msg: &'static str, s: &'a StructArray, name: &str) -> Result<&'a ArrayRef, MsgError> {
+pub(crate) fn column<'a>(
+    msg: &'static str,
+    s: &'a StructArray,
+    name: &str,
+) -> Result<&'a ArrayRef, MsgError> {
     s.column_by_name(name).ok_or_else(|| MsgError::Missing {
         msg,
         field: name.to_string(),
@@ -70,7 +94,11 @@ pub(crate) fn column<'a>(msg: &'static str, s: &'a StructArray, name: &str) -> R
 }
 
 /// The values of row 0 of a list column, or `None` when that row is null.
-pub(crate) fn list_row0(msg: &'static str, s: &StructArray, name: &str) -> Result<Option<ArrayRef>, MsgError> {
+pub(crate) fn list_row0(
+    msg: &'static str,
+    s: &StructArray,
+    name: &str,
+) -> Result<Option<ArrayRef>, MsgError> {
     let col = column(msg, s, name)?;
     let list = col
         .as_any()

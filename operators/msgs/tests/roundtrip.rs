@@ -64,7 +64,11 @@ fn all_messages_roundtrip() {
     for success in [None, Some(true), Some(false)] {
         roundtrip(&EpisodeEvent {
             header: header(),
-            kind: if success.is_some() { EpisodeEventKind::End } else { EpisodeEventKind::Start },
+            kind: if success.is_some() {
+                EpisodeEventKind::End
+            } else {
+                EpisodeEventKind::Start
+            },
             task: "pick-place-v3".into(),
             instruction: "pick the puck and place it at the goal".into(),
             success,
@@ -100,7 +104,9 @@ fn wrong_image_size_names_the_field() {
 fn wrong_encoding_is_rejected_with_the_fix() {
     let (array, mut meta) = frame(true).to_arrow();
     meta.insert("encoding".into(), MetaValue::Str("bgr8".into()));
-    let err = CameraFrame::from_arrow(&array, &meta).unwrap_err().to_string();
+    let err = CameraFrame::from_arrow(&array, &meta)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("encoding") && err.contains("rgb8"), "{err}");
 }
 
@@ -109,7 +115,10 @@ fn missing_metadata_names_the_key() {
     let (array, mut meta) = frame(false).to_arrow();
     meta.remove("fx_px");
     let err = CameraFrame::from_arrow(&array, &meta).unwrap_err();
-    assert!(matches!(err, MsgError::Missing { ref field, .. } if field == "fx_px"), "{err}");
+    assert!(
+        matches!(err, MsgError::Missing { ref field, .. } if field == "fx_px"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -122,7 +131,10 @@ fn wrong_payload_type_names_the_message() {
     }
     .to_arrow();
     let err = Proprio::from_arrow(&ints, &meta).unwrap_err().to_string();
-    assert!(err.starts_with("Proprio") && err.contains("Float32"), "{err}");
+    assert!(
+        err.starts_with("Proprio") && err.contains("Float32"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -136,7 +148,11 @@ fn action_chunk_shape_and_nan_are_checked() {
     meta.insert("steps".into(), MetaValue::Int(3));
     assert!(matches!(
         ActionChunk::from_arrow(&array, &meta),
-        Err(MsgError::WrongLength { expected: 12, found: 8, .. })
+        Err(MsgError::WrongLength {
+            expected: 12,
+            found: 8,
+            ..
+        })
     ));
     let nan: ArrayRef = Arc::new(Float32Array::from(vec![0.0, f32::NAN, 0.0, 0.0]));
     meta.insert("steps".into(), MetaValue::Int(1));
@@ -159,15 +175,23 @@ fn tracks_shape_is_checked() {
     let (array, mut meta) = t.to_arrow();
     meta.insert("points".into(), MetaValue::Int(3));
     let err = Tracks::from_arrow(&array, &meta).unwrap_err();
-    assert!(matches!(err, MsgError::WrongLength { ref field, .. } if field == "uvz"), "{err}");
+    assert!(
+        matches!(err, MsgError::WrongLength { ref field, .. } if field == "uvz"),
+        "{err}"
+    );
 }
 
 #[test]
 fn schema_version_mismatch_is_an_error() {
     let (array, mut meta) = frame(false).to_arrow();
     meta.insert("schema_version".into(), MetaValue::Int(99));
-    let err = CameraFrame::from_arrow(&array, &meta).unwrap_err().to_string();
-    assert!(err.contains("schema_version") && err.contains("99"), "{err}");
+    let err = CameraFrame::from_arrow(&array, &meta)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("schema_version") && err.contains("99"),
+        "{err}"
+    );
 }
 
 #[test]

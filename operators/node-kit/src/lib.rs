@@ -8,6 +8,10 @@
 //! the dataflow YAML), parsed with clap, so a misspelt or unknown setting stops the
 //! node with an error that lists the accepted ones (`<node> --help` prints them).
 
+mod stats;
+
+pub use stats::Timings;
+
 use dora_node_api::arrow_v59::array::ArrayRef;
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraArray, DoraNode, Event, EventStream, MetadataParameters, Parameter};
@@ -54,7 +58,11 @@ pub fn params_from_meta(meta: &Meta) -> MetadataParameters {
 }
 
 /// Decode an input as message `M`; the error names the input and the field.
-pub fn decode<M: Message>(input: &DataId, params: &MetadataParameters, data: &DoraArray) -> Result<M, InputError> {
+pub fn decode<M: Message>(
+    input: &DataId,
+    params: &MetadataParameters,
+    data: &DoraArray,
+) -> Result<M, InputError> {
     M::from_arrow(data.as_array(), &meta_from_params(params)).map_err(|source| InputError {
         input: input.to_string(),
         source,
@@ -85,7 +93,12 @@ pub fn send<M: Message>(node: &mut DoraNode, output: &str, message: &M) -> eyre:
 }
 
 /// Send an Arrow array with metadata on `output` (one copy, into shared memory above 4 KiB).
-pub fn send_array(node: &mut DoraNode, output: &str, array: ArrayRef, meta: &Meta) -> eyre::Result<()> {
+pub fn send_array(
+    node: &mut DoraNode,
+    output: &str,
+    array: ArrayRef,
+    meta: &Meta,
+) -> eyre::Result<()> {
     node.send_output(
         DataId::from(output.to_string()),
         params_from_meta(meta),

@@ -31,7 +31,8 @@ pub fn encode(array: &ArrayRef, meta: &Meta) -> Result<Vec<u8>, String> {
         array.data_type().clone(),
         true,
     )]));
-    let batch = RecordBatch::try_new(schema.clone(), vec![array.clone()]).map_err(|e| e.to_string())?;
+    let batch =
+        RecordBatch::try_new(schema.clone(), vec![array.clone()]).map_err(|e| e.to_string())?;
     let mut writer = StreamWriter::try_new(&mut out, &schema).map_err(|e| e.to_string())?;
     writer.write(&batch).map_err(|e| e.to_string())?;
     writer.finish().map_err(|e| e.to_string())?;
@@ -47,10 +48,15 @@ pub fn decode(bytes: &[u8]) -> Result<(ArrayRef, Meta), String> {
     let meta_len = u32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]) as usize;
     let rest = &bytes[8..];
     if rest.len() < meta_len {
-        return Err(format!("metadata of {meta_len} bytes, only {} present", rest.len()));
+        return Err(format!(
+            "metadata of {meta_len} bytes, only {} present",
+            rest.len()
+        ));
     }
-    let meta: Meta = serde_json::from_slice(&rest[..meta_len]).map_err(|e| format!("metadata: {e}"))?;
-    let mut reader = StreamReader::try_new(&rest[meta_len..], None).map_err(|e| format!("arrow: {e}"))?;
+    let meta: Meta =
+        serde_json::from_slice(&rest[..meta_len]).map_err(|e| format!("metadata: {e}"))?;
+    let mut reader =
+        StreamReader::try_new(&rest[meta_len..], None).map_err(|e| format!("arrow: {e}"))?;
     let batch = reader
         .next()
         .ok_or_else(|| "arrow stream holds no batch".to_string())?

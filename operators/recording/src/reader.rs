@@ -131,7 +131,10 @@ impl Session {
             if rest.len() < 9 {
                 damage = Some(Damage {
                     offset: offset as u64,
-                    reason: format!("file ends inside a record header ({} bytes left)", rest.len()),
+                    reason: format!(
+                        "file ends inside a record header ({} bytes left)",
+                        rest.len()
+                    ),
                 });
                 break;
             }
@@ -201,11 +204,9 @@ impl Scan {
                 self.channels.insert(c.id, (c.topic, c.message_encoding));
             }
             Record::Message { header, data } => {
-                let (topic, encoding) = self
-                    .channels
-                    .get(&header.channel_id)
-                    .cloned()
-                    .ok_or(mcap::McapError::UnknownChannel(header.sequence, header.channel_id))?;
+                let (topic, encoding) = self.channels.get(&header.channel_id).cloned().ok_or(
+                    mcap::McapError::UnknownChannel(header.sequence, header.channel_id),
+                )?;
                 self.messages.push(RecordedMessage {
                     topic,
                     encoding,

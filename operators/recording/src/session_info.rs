@@ -37,7 +37,8 @@ impl SessionInfo {
     /// Fraction of ended episodes that succeeded, if any ended.
     pub fn success_rate(&self) -> Option<f64> {
         let ended: Vec<bool> = self.episodes.iter().filter_map(|e| e.success).collect();
-        (!ended.is_empty()).then(|| ended.iter().filter(|s| **s).count() as f64 / ended.len() as f64)
+        (!ended.is_empty())
+            .then(|| ended.iter().filter(|s| **s).count() as f64 / ended.len() as f64)
     }
 
     pub(crate) fn from_records(records: &[(String, BTreeMap<String, String>)]) -> Self {
@@ -45,7 +46,10 @@ impl SessionInfo {
         let mut episodes: BTreeMap<i64, EpisodeSummary> = BTreeMap::new();
         for (name, map) in records {
             let get = |k: &str| map.get(k).cloned().unwrap_or_default();
-            if let Some(n) = name.strip_prefix(EPISODE_PREFIX).and_then(|n| n.parse::<i64>().ok()) {
+            if let Some(n) = name
+                .strip_prefix(EPISODE_PREFIX)
+                .and_then(|n| n.parse::<i64>().ok())
+            {
                 let e = episodes.entry(n).or_insert_with(|| EpisodeSummary {
                     episode: n,
                     task: String::new(),
@@ -55,18 +59,27 @@ impl SessionInfo {
                 });
                 e.task = get("task");
                 e.instruction = get("instruction");
-                e.success = map.get("success").and_then(|s| s.parse().ok()).or(e.success);
+                e.success = map
+                    .get("success")
+                    .and_then(|s| s.parse().ok())
+                    .or(e.success);
                 e.steps = map.get("steps").and_then(|s| s.parse().ok()).or(e.steps);
             } else if let Some(cam) = name.strip_prefix(CAMERA_PREFIX) {
-                let num = |k: &str| map.get(k).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
+                let num = |k: &str| {
+                    map.get(k)
+                        .and_then(|s| s.parse::<f64>().ok())
+                        .unwrap_or(0.0)
+                };
                 let k = Intrinsics {
                     fx_px: num("fx_px"),
                     fy_px: num("fy_px"),
                     cx_px: num("cx_px"),
                     cy_px: num("cy_px"),
                 };
-                info.cameras
-                    .insert(cam.to_string(), (num("width") as u32, num("height") as u32, k));
+                info.cameras.insert(
+                    cam.to_string(),
+                    (num("width") as u32, num("height") as u32, k),
+                );
             }
         }
         info.episodes = episodes.into_values().collect();
@@ -78,7 +91,10 @@ pub(crate) fn episode_record(e: &EpisodeEvent) -> (String, BTreeMap<String, Stri
     let mut map = BTreeMap::new();
     map.insert("task".to_string(), e.task.clone());
     map.insert("instruction".to_string(), e.instruction.clone());
-    map.insert("start_or_end".to_string(), format!("{:?}", e.kind).to_lowercase());
+    map.insert(
+        "start_or_end".to_string(),
+        format!("{:?}", e.kind).to_lowercase(),
+    );
     map.insert("stamp_ns".to_string(), e.header.stamp_ns.to_string());
     if let Some(s) = e.success {
         map.insert("success".to_string(), s.to_string());

@@ -9,10 +9,10 @@ use foresight_msgs::{CameraFrame, EpisodeEvent, Message, Meta};
 use foxglove::messages::{CameraCalibration, RawImage};
 use mcap::records::{MessageHeader, Metadata};
 
+use crate::RecordingError;
 use crate::foxglove_conv;
 use crate::payload::{self, LOSSLESS_ENCODING};
 use crate::session_info::{camera_record, episode_record};
-use crate::RecordingError;
 
 /// How the session is written.
 #[derive(Debug, Clone)]
@@ -116,7 +116,12 @@ impl SessionWriter {
         }
     }
 
-    fn channel(&mut self, topic: &str, encoding: &str, schema: Option<(String, String, Vec<u8>)>) -> Result<u16, RecordingError> {
+    fn channel(
+        &mut self,
+        topic: &str,
+        encoding: &str,
+        schema: Option<(String, String, Vec<u8>)>,
+    ) -> Result<u16, RecordingError> {
         if let Some(id) = self.channels.get(topic) {
             return Ok(*id);
         }
@@ -135,7 +140,13 @@ impl SessionWriter {
         Ok(id)
     }
 
-    fn put(&mut self, channel_id: u16, log_time_ns: u64, publish_time_ns: u64, data: &[u8]) -> Result<(), RecordingError> {
+    fn put(
+        &mut self,
+        channel_id: u16,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), RecordingError> {
         let seq = self.sequences.entry(channel_id).or_insert(0);
         *seq += 1;
         let header = MessageHeader {
@@ -152,7 +163,10 @@ impl SessionWriter {
         Ok(())
     }
 
-    fn metadata(&mut self, (name, metadata): (String, BTreeMap<String, String>)) -> Result<(), RecordingError> {
+    fn metadata(
+        &mut self,
+        (name, metadata): (String, BTreeMap<String, String>),
+    ) -> Result<(), RecordingError> {
         self.mcap
             .write_metadata(&Metadata { name, metadata })
             .map_err(|e| self.mcap_err(e))
@@ -162,7 +176,13 @@ impl SessionWriter {
     ///
     /// The payload is stored losslessly; camera frames also go to Foxglove
     /// channels and episode events to metadata records.
-    pub fn write(&mut self, topic: &str, array: &ArrayRef, meta: &Meta, log_time_ns: u64) -> Result<(), RecordingError> {
+    pub fn write(
+        &mut self,
+        topic: &str,
+        array: &ArrayRef,
+        meta: &Meta,
+        log_time_ns: u64,
+    ) -> Result<(), RecordingError> {
         let bytes = payload::encode(array, meta).map_err(|reason| RecordingError::Payload {
             topic: topic.to_string(),
             reason,
@@ -176,21 +196,31 @@ impl SessionWriter {
             if let Ok(frame) = CameraFrame::from_arrow(array, meta) {
                 self.write_foxglove(&frame, log_time_ns)?;
             }
-        } else if is_episode_event(array) {
-            if let Ok(event) = EpisodeEvent::from_arrow(array, meta) {
-                self.metadata(episode_record(&event))?;
-            }
+        } else if is_episode_event(array)
+            && let Ok(event) = EpisodeEvent::from_arrow(array, meta)
+        {
+            self.metadata(episode_record(&event))?;
         }
         Ok(())
     }
 
     /// Record an already-encoded lossless payload (see [`payload`]).
-    pub fn write_encoded(&mut self, topic: &str, bytes: &[u8], log_time_ns: u64, publish_time_ns: u64) -> Result<(), RecordingError> {
+    pub fn write_encoded(
+        &mut self,
+        topic: &str,
+        bytes: &[u8],
+        log_time_ns: u64,
+        publish_time_ns: u64,
+    ) -> Result<(), RecordingError> {
         let id = self.channel(topic, LOSSLESS_ENCODING, None)?;
         self.put(id, log_time_ns, publish_time_ns, bytes)
     }
 
-    fn write_foxglove(&mut self, frame: &CameraFrame, log_time_ns: u64) -> Result<(), RecordingError> {
+    fn write_foxglove(
+        &mut self,
+        frame: &CameraFrame,
+        log_time_ns: u64,
+    ) -> Result<(), RecordingError> {
         if self.cameras_seen.insert(frame.camera.clone()) {
             self.metadata(camera_record(frame))?;
         }
@@ -199,10 +229,18 @@ impl SessionWriter {
         }
         let stamp = frame.header.stamp_ns.max(0) as u64;
         let cam = &frame.camera;
-        let id = self.channel(&format!("/{cam}/rgb"), "protobuf", Some(foxglove_conv::schema_of::<RawImage>()))?;
+        let id = self.channel(
+            &format!("/{cam}/rgb"),
+            "protobuf",
+            Some(foxglove_conv::schema_of::<RawImage>()),
+        )?;
         self.put(id, log_time_ns, stamp, &foxglove_conv::rgb(frame))?;
         if let Some(depth) = foxglove_conv::depth(frame) {
-            let id = self.channel(&format!("/{cam}/depth"), "protobuf", Some(foxglove_conv::schema_of::<RawImage>()))?;
+            let id = self.channel(
+                &format!("/{cam}/depth"),
+                "protobuf",
+                Some(foxglove_conv::schema_of::<RawImage>()),
+            )?;
             self.put(id, log_time_ns, stamp, &depth)?;
         }
         let id = self.channel(

@@ -9,13 +9,25 @@ fn frame(step: i64, camera: &str) -> CameraFrame {
     let (w, h) = (32u32, 24u32);
     let px = (w * h) as usize;
     CameraFrame {
-        header: Header { stamp_ns: step * 12_500_000, episode: 0, step },
+        header: Header {
+            stamp_ns: step * 12_500_000,
+            episode: 0,
+            step,
+        },
         camera: camera.into(),
         width: w,
         height: h,
         // Pseudo-random bytes so compression cannot hide a lost chunk.
-        rgb: (0..px * 3).map(|i| ((i as u64 * 2654435761 + step as u64 * 97) >> 7) as u8).collect::<Vec<_>>().into(),
-        depth_m: Some((0..px).map(|i| 0.5 + (i % 97) as f32 * 0.01 + step as f32).collect::<Vec<_>>().into()),
+        rgb: (0..px * 3)
+            .map(|i| ((i as u64 * 2654435761 + step as u64 * 97) >> 7) as u8)
+            .collect::<Vec<_>>()
+            .into(),
+        depth_m: Some(
+            (0..px)
+                .map(|i| 0.5 + (i % 97) as f32 * 0.01 + step as f32)
+                .collect::<Vec<_>>()
+                .into(),
+        ),
         intrinsics: Intrinsics::from_fovy(w, h, 45.0),
         world_from_camera: std::array::from_fn(|i| if i % 5 == 0 { 1.0 } else { 0.0 }),
     }
@@ -23,7 +35,11 @@ fn frame(step: i64, camera: &str) -> CameraFrame {
 
 fn event(kind: EpisodeEventKind, step: i64, success: Option<bool>) -> EpisodeEvent {
     EpisodeEvent {
-        header: Header { stamp_ns: step * 12_500_000, episode: 0, step },
+        header: Header {
+            stamp_ns: step * 12_500_000,
+            episode: 0,
+            step,
+        },
         kind,
         task: "pick-place-v3".into(),
         instruction: "pick up the puck".into(),
@@ -31,21 +47,64 @@ fn event(kind: EpisodeEventKind, step: i64, success: Option<bool>) -> EpisodeEve
     }
 }
 
-fn write_session(path: &std::path::Path, steps: i64, finish: bool, chunk: u64) -> Vec<(String, Vec<u8>)> {
-    let mut w = SessionWriter::create(path, WriterOptions { chunk_size_bytes: chunk, ..Default::default() }).unwrap();
+fn write_session(
+    path: &std::path::Path,
+    steps: i64,
+    finish: bool,
+    chunk: u64,
+) -> Vec<(String, Vec<u8>)> {
+    let mut w = SessionWriter::create(
+        path,
+        WriterOptions {
+            chunk_size_bytes: chunk,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let mut sent = Vec::new();
-    let mut put = |w: &mut SessionWriter, topic: &str, (array, meta): (arrow::array::ArrayRef, Meta), t: i64| {
+    let mut put = |w: &mut SessionWriter,
+                   topic: &str,
+                   (array, meta): (arrow::array::ArrayRef, Meta),
+                   t: i64| {
         w.write(topic, &array, &meta, t as u64).unwrap();
         sent.push((topic.to_string(), payload::encode(&array, &meta).unwrap()));
     };
-    put(&mut w, "episode", event(EpisodeEventKind::Start, 0, None).to_arrow(), 0);
+    put(
+        &mut w,
+        "episode",
+        event(EpisodeEventKind::Start, 0, None).to_arrow(),
+        0,
+    );
     for step in 0..steps {
-        put(&mut w, "frames", frame(step, "corner").to_arrow(), step * 10);
-        put(&mut w, "frames", frame(step, "gripperPOV").to_arrow(), step * 10 + 1);
-        let p = Proprio { header: Header { stamp_ns: step, episode: 0, step }, ee_pose: vec![0.1, 0.2, step as f32], gripper: 1.0 };
+        put(
+            &mut w,
+            "frames",
+            frame(step, "corner").to_arrow(),
+            step * 10,
+        );
+        put(
+            &mut w,
+            "frames",
+            frame(step, "gripperPOV").to_arrow(),
+            step * 10 + 1,
+        );
+        let p = Proprio {
+            header: Header {
+                stamp_ns: step,
+                episode: 0,
+                step,
+            },
+            ee_pose: vec![0.1, 0.2, step as f32],
+            gripper: 1.0,
+        };
         put(&mut w, "proprio", p.to_arrow(), step * 10 + 2);
     }
-    put(&mut w, "episode", event(EpisodeEventKind::End, steps, Some(true)).to_arrow(), steps * 10);
+    put(
+        &mut w,
+        "episode",
+        event(EpisodeEventKind::End, steps, Some(true)).to_arrow(),
+        steps * 10,
+    );
     if finish {
         let stats = w.finish().unwrap();
         assert!(stats.compression_ratio() > 1.0, "{stats:?}");
@@ -57,7 +116,11 @@ fn write_session(path: &std::path::Path, steps: i64, finish: bool, chunk: u64) -
 }
 
 fn lossless(s: &Session) -> Vec<(String, Vec<u8>)> {
-    s.messages.iter().filter(|m| m.is_lossless()).map(|m| (m.topic.clone(), m.data.clone())).collect()
+    s.messages
+        .iter()
+        .filter(|m| m.is_lossless())
+        .map(|m| (m.topic.clone(), m.data.clone()))
+        .collect()
 }
 
 #[test]
@@ -71,7 +134,10 @@ fn session_roundtrips_with_metadata_and_foxglove_images() {
     // Decoding gives back the very messages.
     let first = s.topic("frames").next().unwrap();
     let (array, meta) = first.decode().unwrap();
-    assert_eq!(CameraFrame::from_arrow(&array, &meta).unwrap(), frame(0, "corner"));
+    assert_eq!(
+        CameraFrame::from_arrow(&array, &meta).unwrap(),
+        frame(0, "corner")
+    );
     // Episode and camera metadata.
     assert_eq!(s.info.episodes.len(), 1);
     assert_eq!(s.info.episodes[0].success, Some(true));
@@ -84,9 +150,13 @@ fn session_roundtrips_with_metadata_and_foxglove_images() {
     let rgb = s.topic("/corner/rgb").next().unwrap();
     assert_eq!(rgb.encoding, "protobuf");
     let img = RawImage::decode(rgb.data.as_slice()).unwrap();
-    assert_eq!((img.width, img.height, img.encoding.as_str(), img.step), (32, 24, "rgb8", 96));
+    assert_eq!(
+        (img.width, img.height, img.encoding.as_str(), img.step),
+        (32, 24, "rgb8", 96)
+    );
     assert_eq!(&img.data[..], &frame(0, "corner").rgb[..]);
-    let depth = RawImage::decode(s.topic("/gripperPOV/depth").next().unwrap().data.as_slice()).unwrap();
+    let depth =
+        RawImage::decode(s.topic("/gripperPOV/depth").next().unwrap().data.as_slice()).unwrap();
     assert_eq!(depth.encoding, "32FC1");
     let d0 = f32::from_le_bytes(depth.data[4..8].try_into().unwrap());
     assert_eq!(d0, frame(0, "gripperPOV").depth_m.unwrap()[1]);
@@ -120,12 +190,24 @@ fn a_killed_writer_leaves_every_complete_chunk_readable() {
     let got = lossless(&s);
     assert!(!s.finished);
     assert!(s.damage.is_some());
-    assert!(got.len() > sent.len() / 2, "only {} of {} messages survived", got.len(), sent.len());
-    assert_eq!(&sent[..got.len()], &got[..], "survivors are not a prefix of what was sent");
+    assert!(
+        got.len() > sent.len() / 2,
+        "only {} of {} messages survived",
+        got.len(),
+        sent.len()
+    );
+    assert_eq!(
+        &sent[..got.len()],
+        &got[..],
+        "survivors are not a prefix of what was sent"
+    );
     // The episode start was written outside chunks, at once.
     assert_eq!(s.info.episodes.len(), 1);
     let err = s.require_intact().unwrap_err().to_string();
-    assert!(err.contains("killed.mcap") && err.contains("readable"), "{err}");
+    assert!(
+        err.contains("killed.mcap") && err.contains("readable"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -169,8 +251,13 @@ fn a_file_that_is_not_mcap_is_a_clear_error() {
     let path = dir.path().join("notes.txt");
     std::fs::write(&path, b"hello, this is not a session").unwrap();
     let err = Session::open(&path).unwrap_err().to_string();
-    assert!(err.contains("notes.txt") && err.contains("not an MCAP file"), "{err}");
-    let missing = Session::open(dir.path().join("missing.mcap")).unwrap_err().to_string();
+    assert!(
+        err.contains("notes.txt") && err.contains("not an MCAP file"),
+        "{err}"
+    );
+    let missing = Session::open(dir.path().join("missing.mcap"))
+        .unwrap_err()
+        .to_string();
     assert!(missing.contains("missing.mcap"), "{missing}");
 }
 
@@ -178,9 +265,16 @@ fn a_file_that_is_not_mcap_is_a_clear_error() {
 fn metadata_floats_survive_the_payload_exactly() {
     // serde_json's default float parser is not exact; the lossless payload must be.
     let mut meta = Meta::new();
-    let awkward = [-0.19245008972987526f64, 0.1 + 0.2, 1e-300, 154.50966799187808, -0.9622504486493761];
+    let awkward = [
+        -0.19245008972987526f64,
+        0.1 + 0.2,
+        1e-300,
+        154.50966799187808,
+        -0.9622504486493761,
+    ];
     meta.insert("values".into(), MetaValue::ListFloat(awkward.to_vec()));
-    let array: arrow::array::ArrayRef = std::sync::Arc::new(arrow::array::Float32Array::from(vec![1.0f32]));
+    let array: arrow::array::ArrayRef =
+        std::sync::Arc::new(arrow::array::Float32Array::from(vec![1.0f32]));
     let bytes = payload::encode(&array, &meta).unwrap();
     let (_, back) = payload::decode(&bytes).unwrap();
     assert_eq!(back, meta);

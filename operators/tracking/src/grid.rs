@@ -5,7 +5,10 @@
 pub fn grid_points(width: u32, height: u32, step_px: u32, margin_px: u32) -> Vec<(f32, f32)> {
     let step = step_px.max(1) as usize;
     let mut points = Vec::new();
-    let (w, h) = (width.saturating_sub(margin_px), height.saturating_sub(margin_px));
+    let (w, h) = (
+        width.saturating_sub(margin_px),
+        height.saturating_sub(margin_px),
+    );
     for v in (margin_px..h).step_by(step) {
         for u in (margin_px..w).step_by(step) {
             points.push((u as f32, v as f32));
@@ -19,6 +22,16 @@ mod tests {
     #[test]
     fn grid_covers_the_image_inside_the_margin() {
         let g = super::grid_points(32, 17, 8, 4);
-        assert_eq!(g, vec![(4.0, 4.0), (12.0, 4.0), (20.0, 4.0), (4.0, 12.0), (12.0, 12.0), (20.0, 12.0)]);
+        assert_eq!(
+            g,
+            vec![
+                (4.0, 4.0),
+                (12.0, 4.0),
+                (20.0, 4.0),
+                (4.0, 12.0),
+                (12.0, 12.0),
+                (20.0, 12.0)
+            ]
+        );
     }
 }

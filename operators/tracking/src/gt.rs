@@ -34,6 +34,10 @@ impl Default for GtConfig {
     }
 }
 
+/// A query point in world coordinates, and the body it rides on (if any) with
+/// the point expressed in that body's frame.
+type Anchor = (Point3<f32>, Option<(usize, Point3<f32>)>);
+
 struct Step {
     frame: CameraFrame,
     bodies: Vec<Isometry3<f32>>,
@@ -48,22 +52,39 @@ pub struct GtTracker {
 fn world_from_camera(frame: &CameraFrame) -> Isometry3<f32> {
     let m = Matrix4::from_row_slice(&frame.world_from_camera.map(|v| v as f32));
     let rotation = nalgebra::Rotation3::from_matrix(&m.fixed_view::<3, 3>(0, 0).into_owned());
-    Isometry3::from_parts(Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]), UnitQuaternion::from_rotation_matrix(&rotation))
+    Isometry3::from_parts(
+        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    )
 }
 
 impl GtTracker {
     /// A tracker with checked settings.
     pub fn new(cfg: GtConfig) -> Result<Self, TrackError> {
         if cfg.steps == 0 {
-            return Err(TrackError::BadSetting { name: "steps", reason: "must be at least 1".into() });
+            return Err(TrackError::BadSetting {
+                name: "steps",
+                reason: "must be at least 1".into(),
+            });
         }
-        Ok(Self { cfg, window: VecDeque::new() })
+        Ok(Self {
+            cfg,
+            window: VecDeque::new(),
+        })
     }
 
     /// Feed a frame and the body poses of the same step; returns the track that
     /// this frame completes, if any.
-    pub fn push(&mut self, frame: &CameraFrame, poses: &ObjectPoses) -> Result<Option<Tracks>, TrackError> {
-        if self.window.back().is_some_and(|s| s.frame.header.episode != frame.header.episode) {
+    pub fn push(
+        &mut self,
+        frame: &CameraFrame,
+        poses: &ObjectPoses,
+    ) -> Result<Option<Tracks>, TrackError> {
+        if self
+            .window
+            .back()
+            .is_some_and(|s| s.frame.header.episode != frame.header.episode)
+        {
             self.window.clear();
         }
         let bodies = (0..poses.names.len())
@@ -75,7 +96,10 @@ impl GtTracker {
                 )
             })
             .collect();
-        self.window.push_back(Step { frame: frame.clone(), bodies });
+        self.window.push_back(Step {
+            frame: frame.clone(),
+            bodies,
+        });
         if self.window.len() < self.cfg.steps {
             return Ok(None);
         }
@@ -89,14 +113,21 @@ impl GtTracker {
         let f0 = &start.frame;
         let k = f0.intrinsics;
         let w_from_c0 = world_from_camera(f0);
-        let grid = grid_points(f0.width, f0.height, self.cfg.grid_step_px, self.cfg.margin_px);
-        // Each query point in world coordinates, and the body it rides on (if any),
-        // expressed in that body's frame.
-        let anchors: Vec<Option<(Point3<f32>, Option<(usize, Point3<f32>)>)>> = grid
+        let grid = grid_points(
+            f0.width,
+            f0.height,
+            self.cfg.grid_step_px,
+            self.cfg.margin_px,
+        );
+        let anchors: Vec<Option<Anchor>> = grid
             .iter()
             .map(|&(u, v)| {
                 let z = f0.depth_at(u as usize, v as usize)?;
-                let cam = Point3::new((u - k.cx_px as f32) * z / k.fx_px as f32, (v - k.cy_px as f32) * z / k.fy_px as f32, z);
+                let cam = Point3::new(
+                    (u - k.cx_px as f32) * z / k.fx_px as f32,
+                    (v - k.cy_px as f32) * z / k.fy_px as f32,
+                    z,
+                );
                 let world = w_from_c0 * cam;
                 let body = start
                     .bodies
@@ -127,8 +158,15 @@ impl GtTracker {
                     None => *world0,
                 };
                 let c = c_from_w * world;
-                let (u, v) = ((k.fx_px as f32) * c.x / c.z + k.cx_px as f32, (k.fy_px as f32) * c.y / c.z + k.cy_px as f32);
-                let in_view = c.z > 0.0 && u >= -0.5 && v >= -0.5 && u < f.width as f32 - 0.5 && v < f.height as f32 - 0.5;
+                let (u, v) = (
+                    (k.fx_px as f32) * c.x / c.z + k.cx_px as f32,
+                    (k.fy_px as f32) * c.y / c.z + k.cy_px as f32,
+                );
+                let in_view = c.z > 0.0
+                    && u >= -0.5
+                    && v >= -0.5
+                    && u < f.width as f32 - 0.5
+                    && v < f.height as f32 - 0.5;
                 let seen = in_view
                     && f.depth_at(u.round() as usize, v.round() as usize)
                         .is_some_and(|d| d + self.cfg.occlusion_tolerance_m >= c.z);

@@ -4,7 +4,9 @@ use std::collections::VecDeque;
 
 use foresight_msgs::{CameraFrame, Header, Tracks};
 use image::GrayImage;
-use optical_flow_lk::{DEFAULT_FB_THRESHOLD, DEFAULT_MIN_EIGEN_THRESHOLD, TrackParams, TrackStatus, TrackerContext};
+use optical_flow_lk::{
+    DEFAULT_FB_THRESHOLD, DEFAULT_MIN_EIGEN_THRESHOLD, TrackParams, TrackStatus, TrackerContext,
+};
 
 use crate::{TrackError, grid_points};
 
@@ -43,11 +45,16 @@ impl Default for LkConfig {
 
 impl LkConfig {
     fn check(&self) -> Result<(), TrackError> {
-        let bad = |name, reason: &str| Err(TrackError::BadSetting { name, reason: reason.into() });
+        let bad = |name, reason: &str| {
+            Err(TrackError::BadSetting {
+                name,
+                reason: reason.into(),
+            })
+        };
         if self.steps == 0 {
             return bad("steps", "must be at least 1");
         }
-        if self.window_px < 3 || self.window_px % 2 == 0 {
+        if self.window_px < 3 || self.window_px.is_multiple_of(2) {
             return bad("window_px", "must be odd and at least 3");
         }
         if self.levels == 0 {
@@ -129,9 +136,13 @@ impl LkTracker {
             self.episode = Some(frame.header.episode);
             self.size = size;
         } else if size != self.size {
-            return Err(TrackError::SizeChanged { camera: frame.camera.clone(), got: size, expected: self.size });
+            return Err(TrackError::SizeChanged {
+                camera: frame.camera.clone(),
+                got: size,
+                expected: self.size,
+            });
         }
-        let gray = self.to_gray(frame)?;
+        let gray = self.gray_of(frame)?;
         let first = self.active.is_empty();
         self.ctx.advance(&gray, self.cfg.levels);
         if !first {
@@ -141,7 +152,9 @@ impl LkTracker {
                 min_eigen_threshold: DEFAULT_MIN_EIGEN_THRESHOLD,
             };
             for t in &mut self.active {
-                let results = self.ctx.track_fb(&t.now, None, params, self.cfg.fb_threshold_px);
+                let results = self
+                    .ctx
+                    .track_fb(&t.now, None, params, self.cfg.fb_threshold_px);
                 for (p, r) in results.iter().enumerate() {
                     if t.alive[p] && r.status == TrackStatus::Tracked {
                         t.now[p] = r.pos;
@@ -153,7 +166,12 @@ impl LkTracker {
             }
         }
         self.gray = gray.into_raw();
-        let points = grid_points(frame.width, frame.height, self.cfg.grid_step_px, self.cfg.margin_px);
+        let points = grid_points(
+            frame.width,
+            frame.height,
+            self.cfg.grid_step_px,
+            self.cfg.margin_px,
+        );
         let n = points.len();
         let mut t = Tracklet {
             header: frame.header,
@@ -165,7 +183,10 @@ impl LkTracker {
         };
         t.record(frame);
         self.active.push_back(t);
-        if self.active.front().is_some_and(|t| t.frames >= self.cfg.steps)
+        if self
+            .active
+            .front()
+            .is_some_and(|t| t.frames >= self.cfg.steps)
             && let Some(t) = self.active.pop_front()
         {
             return Ok(Some(Tracks {
@@ -180,17 +201,22 @@ impl LkTracker {
         Ok(None)
     }
 
-    fn to_gray(&mut self, frame: &CameraFrame) -> Result<GrayImage, TrackError> {
+    fn gray_of(&mut self, frame: &CameraFrame) -> Result<GrayImage, TrackError> {
         // Reuse the previous frame's buffer: no allocation per frame.
         let mut buf = std::mem::take(&mut self.gray);
         buf.clear();
-        buf.extend(frame.rgb.chunks_exact(3).map(|c| {
-            ((77 * c[0] as u32 + 150 * c[1] as u32 + 29 * c[2] as u32 + 128) >> 8) as u8
-        }));
+        buf.extend(
+            frame.rgb.chunks_exact(3).map(|c| {
+                ((77 * c[0] as u32 + 150 * c[1] as u32 + 29 * c[2] as u32 + 128) >> 8) as u8
+            }),
+        );
         let len = buf.len();
         GrayImage::from_raw(frame.width, frame.height, buf).ok_or(TrackError::BadFrame {
             camera: frame.camera.clone(),
-            reason: format!("{len} pixels of RGB for a {}x{} image", frame.width, frame.height),
+            reason: format!(
+                "{len} pixels of RGB for a {}x{} image",
+                frame.width, frame.height
+            ),
         })
     }
 }

@@ -8,7 +8,10 @@ const H: u32 = 80;
 
 /// A smooth, richly textured intensity pattern.
 fn texture(x: f32, y: f32) -> f32 {
-    128.0 + 40.0 * (0.31 * x + 0.23 * y).sin() + 30.0 * (0.17 * x - 0.41 * y + 0.5).sin() + 25.0 * (0.53 * x + 0.07 * y + 1.0).cos()
+    128.0
+        + 40.0 * (0.31 * x + 0.23 * y).sin()
+        + 30.0 * (0.17 * x - 0.41 * y + 0.5).sin()
+        + 25.0 * (0.53 * x + 0.07 * y + 1.0).cos()
 }
 
 /// Frame `t` of the texture shifted by `t * shift` px, over a slanted depth plane
@@ -25,14 +28,20 @@ fn frame(t: usize, shift: (f32, f32), dz_m: f32) -> CameraFrame {
         }
     }
     CameraFrame {
-        header: Header { stamp_ns: t as i64, episode: 0, step: t as i64 },
+        header: Header {
+            stamp_ns: t as i64,
+            episode: 0,
+            step: t as i64,
+        },
         camera: "synthetic".into(),
         width: W,
         height: H,
         rgb: rgb.into(),
         depth_m: Some(depth.into()),
         intrinsics: Intrinsics::from_fovy(W, H, 45.0),
-        world_from_camera: [1.0, 0., 0., 0., 0., 1.0, 0., 0., 0., 0., 1.0, 0., 0., 0., 0., 1.0],
+        world_from_camera: [
+            1.0, 0., 0., 0., 0., 1.0, 0., 0., 0., 0., 1.0, 0., 0., 0., 0., 1.0,
+        ],
     }
 }
 
@@ -40,7 +49,12 @@ fn frame(t: usize, shift: (f32, f32), dz_m: f32) -> CameraFrame {
 fn lk_follows_a_known_subpixel_shift_and_depth_change() {
     let shift = (0.7f32, -0.4f32);
     let dz = 0.02f32;
-    let cfg = LkConfig { steps: 6, grid_step_px: 8, margin_px: 12, ..LkConfig::default() };
+    let cfg = LkConfig {
+        steps: 6,
+        grid_step_px: 8,
+        margin_px: 12,
+        ..LkConfig::default()
+    };
     let mut tracker = LkTracker::new(cfg).unwrap();
     let mut emitted = Vec::new();
     for t in 0..9 {
@@ -69,7 +83,10 @@ fn lk_follows_a_known_subpixel_shift_and_depth_change() {
             worst_m = worst_m.max((z - ez).abs());
         }
     }
-    assert!(visible as f32 > 0.95 * (tr.points * tr.steps) as f32, "only {visible} visible");
+    assert!(
+        visible as f32 > 0.95 * (tr.points * tr.steps) as f32,
+        "only {visible} visible"
+    );
     // Stated bounds: 0.1 px in the image, 2 mm in depth (nearest-pixel lookup on a 2 mm/px slope).
     assert!(worst_px < 0.1, "worst position error {worst_px} px");
     assert!(worst_m < 0.002, "worst depth error {worst_m} m");
@@ -77,25 +94,44 @@ fn lk_follows_a_known_subpixel_shift_and_depth_change() {
 
 #[test]
 fn lk_does_not_track_across_episodes_and_rejects_a_size_change() {
-    let mut tracker = LkTracker::new(LkConfig { steps: 3, ..LkConfig::default() }).unwrap();
+    let mut tracker = LkTracker::new(LkConfig {
+        steps: 3,
+        ..LkConfig::default()
+    })
+    .unwrap();
     tracker.push(&frame(0, (0.5, 0.0), 0.0)).unwrap();
     tracker.push(&frame(1, (0.5, 0.0), 0.0)).unwrap();
     let mut next = frame(2, (0.5, 0.0), 0.0);
     next.header.episode = 1;
-    assert_eq!(tracker.push(&next).unwrap(), None, "a track spanned an episode boundary");
+    assert_eq!(
+        tracker.push(&next).unwrap(),
+        None,
+        "a track spanned an episode boundary"
+    );
     let mut small = frame(3, (0.5, 0.0), 0.0);
     small.header.episode = 1;
     small.width = 48;
     small.height = 160;
     let err = tracker.push(&small).unwrap_err();
     assert!(matches!(err, TrackError::SizeChanged { .. }), "{err}");
-    assert!(LkTracker::new(LkConfig { window_px: 4, ..LkConfig::default() }).is_err());
+    assert!(
+        LkTracker::new(LkConfig {
+            window_px: 4,
+            ..LkConfig::default()
+        })
+        .is_err()
+    );
 }
 
 #[test]
 fn gt_moves_attached_points_with_their_body_and_keeps_the_rest() {
     // A fronto-parallel plane 1 m away, one body at the optical axis moving 1 cm/frame in x.
-    let mut tracker = GtTracker::new(GtConfig { steps: 4, attach_radius_m: 0.1, ..GtConfig::default() }).unwrap();
+    let mut tracker = GtTracker::new(GtConfig {
+        steps: 4,
+        attach_radius_m: 0.1,
+        ..GtConfig::default()
+    })
+    .unwrap();
     let mut out = None;
     for t in 0..4 {
         let mut f = frame(t, (0.0, 0.0), 0.0);
@@ -118,7 +154,11 @@ fn gt_moves_attached_points_with_their_body_and_keeps_the_rest() {
         let attached = (x * x + y * y).sqrt() <= 0.1;
         let [u3, v3, z3] = tr.at(3, p);
         let expected = if attached { 3.0 * px_per_step } else { 0.0 };
-        assert!((u3 - u0 - expected).abs() < 1e-3, "point {p}: moved {} px, expected {expected}", u3 - u0);
+        assert!(
+            (u3 - u0 - expected).abs() < 1e-3,
+            "point {p}: moved {} px, expected {expected}",
+            u3 - u0
+        );
         assert!((v3 - v0).abs() < 1e-4 && (z3 - 1.0).abs() < 1e-5);
         if attached { moved += 1 } else { still += 1 }
     }
