@@ -1,12 +1,13 @@
 # The default graph: the bundled session replays through depth annotation and
 # tracking into a new, annotated session.
 #
-#   camera (replay) ─frames─▶ depth-annotator ─frames─▶ tracker ─tracks─▶ recorder
+#   camera (replay) ─frames─▶ depth-annotator ─frames─▶ tracker ─tracks─▶ recorder, viewer
 #        └── proprio, object_poses, episode, action ─────────────────────▶ recorder
 #   recorder ─ack─▶ camera   (flow control: the replay never outruns the recorder)
 #
 # Run from the repository root:  dora run dataflow.yml
-# Writes out/annotated.mcap. Settings are each node's flags (`<node> --help`).
+# Writes out/annotated.mcap and out/session.rrd. Settings are each node's flags
+# (`target/release/<node> --help`).
 nodes:
   - id: camera
     # One build line for the whole workspace: one cargo invocation, one feature set.
@@ -43,3 +44,13 @@ nodes:
       action: {source: camera/action, queue_size: 256, queue_policy: backpressure}
       state: {source: camera/state, queue_size: 256, queue_policy: backpressure}
     outputs: [ack]
+
+  - id: viewer
+    path: target/release/viewer
+    args: --out out/session.rrd
+    inputs:
+      frames: {source: depth-annotator/frames, queue_size: 256, queue_policy: backpressure}
+      tracks: {source: tracker/tracks, queue_size: 256, queue_policy: backpressure}
+      action: {source: camera/action, queue_size: 256, queue_policy: backpressure}
+      proprio: {source: camera/proprio, queue_size: 256, queue_policy: backpressure}
+      episode: {source: camera/episode, queue_size: 256, queue_policy: backpressure}

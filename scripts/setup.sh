@@ -16,12 +16,15 @@ if command -v apt-get >/dev/null 2>&1 && ! ldconfig -p | grep -q libEGL.so.1; th
     $SUDO apt-get install -y -qq libegl1 libopengl0 libgl1-mesa-dri >/dev/null
 fi
 
-if [ ! -x .venv/bin/dora ] || ! .venv/bin/python -c "import metaworld, pyarrow, dora" 2>/dev/null; then
+if [ ! -x .venv/bin/dora ] || [ ! -x .venv/bin/rerun ] || ! .venv/bin/python -c "import metaworld, pyarrow, dora" 2>/dev/null; then
     echo "setup: creating .venv with dora 1.1.0, Meta-World 3.1.1 and pyarrow"
     python3 -m venv .venv
     .venv/bin/pip install -q --upgrade pip
     .venv/bin/pip install -q -r scripts/requirements.txt
 fi
+
+# No usage data from this machine (and no network to send it to).
+.venv/bin/rerun analytics disable >/dev/null 2>&1 || true
 
 echo "setup: building the workspace (release)"
 cargo build --release --workspace

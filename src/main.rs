@@ -3,9 +3,11 @@
 //! - `foresight inspect SESSION` — topics, message counts, episodes, cameras and
 //!   damage of an MCAP session.
 //! - `foresight dump SESSION TOPIC` — one line per message of a topic.
+//! - `foresight bench graph` — collection and replay rates, latency, bottleneck.
 //! - `foresight compare A B` — whether two sessions hold the same lossless payloads,
 //!   topic by topic (a replay re-recorded must match its original byte for byte).
 
+mod bench;
 mod compare;
 mod inspect;
 
@@ -39,6 +41,11 @@ enum Command {
         /// The topic to list.
         topic: String,
     },
+    /// Benchmarks (programs, not tests): see README, Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        which: BenchCommand,
+    },
     /// Compare the lossless payloads of two sessions topic by topic.
     Compare {
         /// The original session.
@@ -51,12 +58,32 @@ enum Command {
     },
 }
 
+#[derive(Debug, Subcommand)]
+enum BenchCommand {
+    /// Collection and replay rates, per-hop latency, bottleneck, recorder rate.
+    Graph {
+        /// Image sizes to measure (square, both cameras).
+        #[arg(long, value_delimiter = ',', default_value = "128,224")]
+        resolutions: Vec<u32>,
+        /// Episodes collected per resolution.
+        #[arg(long, default_value_t = 3)]
+        episodes: usize,
+    },
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Inspect { session } => inspect::run(&session),
         Command::Compare { a, b, topics } => compare::run(&a, &b, &topics),
         Command::Dump { session, topic } => inspect::dump(&session, &topic),
+        Command::Bench {
+            which:
+                BenchCommand::Graph {
+                    resolutions,
+                    episodes,
+                },
+        } => bench::graph(&resolutions, episodes).map(|()| ExitCode::SUCCESS),
     };
     match result {
         Ok(code) => code,

@@ -20,9 +20,10 @@ fn lossless_by_topic(s: &Session) -> BTreeMap<String, Vec<Vec<u8>>> {
 
 #[test]
 fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
-    common::require_binaries(&["camera", "depth-annotator", "tracker", "recorder"]);
+    common::require_binaries(&["camera", "depth-annotator", "tracker", "recorder", "viewer"]);
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("annotated.mcap");
+    let rrd = dir.path().join("session.rrd");
     let root = common::root();
     let doc = common::rewrite("dataflow.yml", |id, node| match id {
         "camera" => common::replace_arg(
@@ -31,6 +32,7 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
             &format!("{}/recordings/", root.display()),
         ),
         "recorder" => common::replace_arg(node, "out/annotated.mcap", &out.to_string_lossy()),
+        "viewer" => common::replace_arg(node, "out/session.rrd", &rrd.to_string_lossy()),
         _ => {}
     });
     let log = common::run(&doc, dir.path(), Duration::from_secs(240));
@@ -96,6 +98,7 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
         })
     });
     assert!(moving, "no tracked point moved");
+    check_rrd(&rrd);
     // Foxglove channels are there for viewers.
     for topic in [
         "/corner/rgb",
@@ -105,4 +108,28 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     ] {
         assert_eq!(replayed.topic(topic).count(), 177, "{topic}");
     }
+}
+
+/// The viewer's recording loads in rerun (when the rerun CLI is installed, as
+/// scripts/setup.sh does) and holds images of every frame.
+fn check_rrd(rrd: &std::path::Path) {
+    let size = std::fs::metadata(rrd).map(|m| m.len()).unwrap_or(0);
+    assert!(size > 1_000_000, "{} is {size} bytes", rrd.display());
+    let rerun = common::root().join(".venv/bin/rerun");
+    if !rerun.exists() {
+        eprintln!("rerun CLI not installed: skipping `rerun rrd verify`");
+        return;
+    }
+    let out = std::process::Command::new(&rerun)
+        .args(["rrd", "verify"])
+        .arg(rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "rerun rrd verify {}:\n{}{}",
+        rrd.display(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

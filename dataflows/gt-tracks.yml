@@ -1,0 +1,51 @@
+# Ablation of the default graph: ground-truth tracks from the simulator's body
+# poses (tracker --mode gt) instead of Lucas-Kanade; everything else as dataflow.yml.
+# Run from the repository root: dora run dataflows/gt-tracks.yml
+# Writes out/annotated-gt.mcap and out/session-gt.rrd.
+nodes:
+  - id: camera
+    # One build line for the whole workspace: one cargo invocation, one feature set.
+    build: cargo build --release --workspace --bins
+    path: ../target/release/camera
+    args: --source replay --session ../recordings/pick-place-v3.mcap --pace ack
+    inputs:
+      ack: {source: recorder/ack, queue_size: 64, queue_policy: backpressure}
+    outputs: [frames, proprio, object_poses, episode, action, state]
+
+  - id: depth-annotator
+    path: ../target/release/depth-annotator
+    args: --mode sensor --min-m 0.01 --max-m 10
+    inputs:
+      frames: {source: camera/frames, queue_size: 64, queue_policy: backpressure}
+    outputs: [frames]
+
+  - id: tracker
+    path: ../target/release/tracker
+    args: --mode gt --camera corner --steps 6 --grid-step-px 8 --attach-radius-m 0.05
+    inputs:
+      frames: {source: depth-annotator/frames, queue_size: 64, queue_policy: backpressure}
+      object_poses: {source: camera/object_poses, queue_size: 64, queue_policy: backpressure}
+    outputs: [tracks]
+
+  - id: recorder
+    path: ../target/release/recorder
+    args: --out ../out/annotated-gt.mcap --ack-input frames
+    inputs:
+      frames: {source: depth-annotator/frames, queue_size: 256, queue_policy: backpressure}
+      tracks: {source: tracker/tracks, queue_size: 256, queue_policy: backpressure}
+      proprio: {source: camera/proprio, queue_size: 256, queue_policy: backpressure}
+      object_poses: {source: camera/object_poses, queue_size: 256, queue_policy: backpressure}
+      episode: {source: camera/episode, queue_size: 256, queue_policy: backpressure}
+      action: {source: camera/action, queue_size: 256, queue_policy: backpressure}
+      state: {source: camera/state, queue_size: 256, queue_policy: backpressure}
+    outputs: [ack]
+
+  - id: viewer
+    path: ../target/release/viewer
+    args: --out ../out/session-gt.rrd
+    inputs:
+      frames: {source: depth-annotator/frames, queue_size: 256, queue_policy: backpressure}
+      tracks: {source: tracker/tracks, queue_size: 256, queue_policy: backpressure}
+      action: {source: camera/action, queue_size: 256, queue_policy: backpressure}
+      proprio: {source: camera/proprio, queue_size: 256, queue_policy: backpressure}
+      episode: {source: camera/episode, queue_size: 256, queue_policy: backpressure}
