@@ -1,6 +1,6 @@
 //! Shared by the end-to-end tests: the library's dataflow runner, with panics.
 
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)]
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

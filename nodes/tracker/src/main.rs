@@ -160,5 +160,6 @@ fn main() -> eyre::Result<()> {
         "tracker: {emitted} tracks of camera `{}` emitted, {dropped} inputs dropped",
         args.camera
     );
+    timings.print("tracker");
     Ok(())
 }
