@@ -150,6 +150,18 @@ fn main() -> eyre::Result<()> {
         );
     }
     let (mut node, events) = DoraNode::init_from_env()?;
+    if args.pace == Pace::Ack
+        && !node
+            .node_config()
+            .inputs
+            .keys()
+            .any(|k| k.as_str() == "ack")
+    {
+        bail!(
+            "camera: --pace ack needs an input `ack` wired to the recorder (`ack: recorder/ack`); \
+             add it to the dataflow or use --pace recorded or --pace max"
+        );
+    }
     let mut acks = Acks {
         acked: 0,
         events: event_channel(events),

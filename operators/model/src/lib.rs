@@ -1,0 +1,22 @@
+//! The 3D Foresight policy model: a causal transformer over language, vision and
+//! proprioception tokens with flow, future and action queries (paper, Method).
+//!
+//! This crate holds what every part of the model is sized and wired by:
+//! - [`Config`]: every size, with the `paper` and `small` presets, the ablation
+//!   [`Variant`] and pretraining mode; no size lives outside it;
+//! - [`TokenLayout`]: the order of tokens in one timestep and over the window;
+//! - [`attention_mask`]: the paper's attention mask, as a table in its doc comment.
+//!
+//! The candle modules (encoders, resampler, backbone, decoders, CVAE head) and
+//! training build on these in the same crate.
+
+mod config;
+mod layout;
+mod mask;
+
+pub use config::{
+    Config, ConfigError, CvaeConfig, DecoderConfig, LanguageEncoder, LossWeights, ResamplerConfig,
+    Variant, VisionEncoder,
+};
+pub use layout::{TokenKind, TokenLayout};
+pub use mask::attention_mask;
