@@ -5,18 +5,24 @@
 //! - [`Config`]: every size, with the `paper` and `small` presets, the ablation
 //!   [`Variant`] and pretraining mode; no size lives outside it;
 //! - [`TokenLayout`]: the order of tokens in one timestep and over the window;
-//! - [`attention_mask`]: the paper's attention mask, as a table in its doc comment.
+//! - [`attention_mask`]: the paper's attention mask, as a table in its doc comment;
+//! - [`nn`] and [`Backbone`]: differentiable blocks and the GPT-2 style backbone.
 //!
 //! The candle modules (encoders, resampler, backbone, decoders, CVAE head) and
 //! training build on these in the same crate.
 
+mod backbone;
 mod config;
 mod layout;
 mod mask;
+pub mod nn;
+mod resampler;
 
+pub use backbone::Backbone;
 pub use config::{
     Config, ConfigError, CvaeConfig, DecoderConfig, LanguageEncoder, LossWeights, ResamplerConfig,
     Variant, VisionEncoder,
 };
 pub use layout::{TokenKind, TokenLayout};
 pub use mask::attention_mask;
+pub use resampler::PerceiverResampler;
