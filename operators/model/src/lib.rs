@@ -6,7 +6,10 @@
 //!   [`Variant`] and pretraining mode; no size lives outside it;
 //! - [`TokenLayout`]: the order of tokens in one timestep and over the window;
 //! - [`attention_mask`]: the paper's attention mask, as a table in its doc comment;
-//! - [`nn`] and [`Backbone`]: differentiable blocks and the GPT-2 style backbone.
+//! - [`nn`] and [`Backbone`]: differentiable blocks and the GPT-2 style backbone;
+//!   [`PerceiverResampler`];
+//! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
+//!   learning rate and global-norm gradient clipping (candle-nn has neither).
 //!
 //! The candle modules (encoders, resampler, backbone, decoders, CVAE head) and
 //! training build on these in the same crate.
@@ -14,9 +17,11 @@
 mod backbone;
 mod config;
 mod layout;
+pub mod loss;
 mod mask;
 pub mod nn;
 mod resampler;
+pub mod schedule;
 
 pub use backbone::Backbone;
 pub use config::{
