@@ -7,7 +7,8 @@
 //! - [`TokenLayout`]: the order of tokens in one timestep and over the window;
 //! - [`attention_mask`]: the paper's attention mask, as a table in its doc comment;
 //! - [`nn`] and [`Backbone`]: differentiable blocks and the GPT-2 style backbone;
-//!   [`PerceiverResampler`];
+//!   [`PerceiverResampler`]; [`LanguageProjection`], [`ProprioEmbedding`] and the
+//!   learned [`Queries`]; the [`decoder`]s (patch and flow, with MAE's 2-D sin-cos);
 //! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
 //!   learning rate and global-norm gradient clipping (candle-nn has neither).
 //!
@@ -16,6 +17,8 @@
 
 mod backbone;
 mod config;
+pub mod decoder;
+mod embed;
 mod layout;
 pub mod loss;
 mod mask;
@@ -28,6 +31,7 @@ pub use config::{
     Config, ConfigError, CvaeConfig, DecoderConfig, LanguageEncoder, LossWeights, ResamplerConfig,
     Variant, VisionEncoder,
 };
+pub use embed::{LanguageProjection, ProprioEmbedding, Queries};
 pub use layout::{TokenKind, TokenLayout};
 pub use mask::attention_mask;
 pub use resampler::PerceiverResampler;
