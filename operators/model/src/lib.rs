@@ -25,13 +25,15 @@ mod mask;
 pub mod nn;
 mod resampler;
 pub mod schedule;
+mod variant;
 
 pub use backbone::Backbone;
 pub use config::{
     Config, ConfigError, CvaeConfig, DecoderConfig, LanguageEncoder, LossWeights, ResamplerConfig,
-    Variant, VisionEncoder,
+    VisionEncoder,
 };
 pub use embed::{LanguageProjection, ProprioEmbedding, Queries};
 pub use layout::{TokenKind, TokenLayout};
 pub use mask::attention_mask;
 pub use resampler::PerceiverResampler;
+pub use variant::Variant;
