@@ -9,12 +9,14 @@
 //! - [`nn`] and [`Backbone`]: differentiable blocks and the GPT-2 style backbone;
 //!   [`PerceiverResampler`]; [`LanguageProjection`], [`ProprioEmbedding`] and the
 //!   learned [`Queries`]; the [`decoder`]s (patch and flow, with MAE's 2-D sin-cos);
+//! - [`ActionHead`]: the CVAE action chunk head (z = 0 at inference);
 //! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
 //!   learning rate and global-norm gradient clipping (candle-nn has neither).
 //!
 //! The candle modules (encoders, resampler, backbone, decoders, CVAE head) and
 //! training build on these in the same crate.
 
+mod action_head;
 mod backbone;
 mod config;
 pub mod decoder;
@@ -27,6 +29,7 @@ mod resampler;
 pub mod schedule;
 mod variant;
 
+pub use action_head::{ActionHead, ActionPrediction};
 pub use backbone::Backbone;
 pub use config::{
     Config, ConfigError, CvaeConfig, DecoderConfig, LanguageEncoder, LossWeights, ResamplerConfig,
