@@ -10,6 +10,7 @@
 //!   [`PerceiverResampler`]; [`LanguageProjection`], [`ProprioEmbedding`] and the
 //!   learned [`Queries`]; the [`decoder`]s (patch and flow, with MAE's 2-D sin-cos);
 //! - [`ActionHead`]: the CVAE action chunk head (z = 0 at inference);
+//! - [`Policy`]: all of it on encoder features, aux heads on or off;
 //! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
 //!   learning rate and global-norm gradient clipping (candle-nn has neither).
 //!
@@ -25,6 +26,7 @@ mod layout;
 pub mod loss;
 mod mask;
 pub mod nn;
+mod policy;
 mod resampler;
 pub mod schedule;
 mod variant;
@@ -38,5 +40,6 @@ pub use config::{
 pub use embed::{LanguageProjection, ProprioEmbedding, Queries};
 pub use layout::{TokenKind, TokenLayout};
 pub use mask::attention_mask;
+pub use policy::{Policy, PolicyInput, PolicyOutput};
 pub use resampler::PerceiverResampler;
 pub use variant::Variant;

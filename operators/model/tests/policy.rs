@@ -1,0 +1,196 @@
+//! The assembled policy: heads per variant, inference independent of the aux heads,
+//! and every parameter trained by the paper's loss.
+
+use candle_core::{DType, Device, Tensor};
+use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
+use foresight_model::loss::{self, LossTerms};
+use foresight_model::*;
+
+fn tiny(variant: Variant) -> Config {
+    let mut c = Config::small();
+    c.history = 2;
+    c.image_size = 32;
+    c.d_model = 32;
+    c.heads = 4;
+    c.mlp = 64;
+    c.layers = 1;
+    c.decoder = DecoderConfig {
+        width: 16,
+        layers: 1,
+        heads: 2,
+        patch_size: 16,
+    };
+    c.cvae = CvaeConfig {
+        latent: 4,
+        width: 16,
+        blocks: 1,
+        heads: 2,
+    };
+    c.resampler = ResamplerConfig {
+        depth: 1,
+        heads: 2,
+        head_dim: 8,
+        latents: 2,
+    };
+    c.variant = variant;
+    c
+}
+
+fn input(cfg: &Config, b: usize) -> PolicyInput {
+    let dev = Device::Cpu;
+    PolicyInput {
+        language: Tensor::randn(0f32, 1.0, (b, cfg.language.width()), &dev).unwrap(),
+        vision: Tensor::randn(
+            0f32,
+            1.0,
+            (b, cfg.history, cfg.views, 1 + 9, cfg.vision.width()),
+            &dev,
+        )
+        .unwrap(),
+        proprio: Tensor::randn(0f32, 1.0, (b, cfg.history, cfg.arm_dims + 1), &dev).unwrap(),
+        start_px: Tensor::rand(0f32, cfg.image_size as f32, (b, 5, 2), &dev).unwrap(),
+    }
+}
+
+fn build(cfg: &Config) -> (VarMap, Policy) {
+    let varmap = VarMap::new();
+    let p = Policy::new(
+        cfg,
+        VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu),
+    )
+    .unwrap();
+    (varmap, p)
+}
+
+#[test]
+fn each_variant_has_exactly_its_heads() {
+    for v in [
+        Variant::ThreeD,
+        Variant::TwoD,
+        Variant::NoDepth,
+        Variant::NoFuture,
+        Variant::NoFlow,
+        Variant::None,
+    ] {
+        let cfg = tiny(v);
+        let (_, p) = build(&cfg);
+        let out = p.forward(&input(&cfg, 2), true, None).unwrap();
+        assert_eq!(out.depth.is_some(), v.has_current_depth(), "{v:?} depth");
+        assert_eq!(out.future.is_some(), v.has_future(), "{v:?} future");
+        assert_eq!(out.flow.is_some(), v.has_flow(), "{v:?} flow");
+        let a = out.action.expect("an action head");
+        assert_eq!(a.arm.dims(), &[2, cfg.action_chunk, cfg.arm_dims]);
+        if let Some(f) = out.future {
+            let channels = if v.future_has_depth() { 4 } else { 3 };
+            assert_eq!(f.dims(), &[2, 2, 4, 256 * channels], "{v:?}");
+        }
+        if let Some(f) = out.flow {
+            assert_eq!(f.dims(), &[2, cfg.flow_steps, 5, v.flow_coords()], "{v:?}");
+        }
+    }
+    let mut pre = tiny(Variant::ThreeD);
+    pre.pretraining = true;
+    let (_, p) = build(&pre);
+    assert!(
+        p.forward(&input(&pre, 1), true, None)
+            .unwrap()
+            .action
+            .is_none()
+    );
+}
+
+#[test]
+fn inference_output_does_not_depend_on_the_aux_heads() {
+    let cfg = tiny(Variant::ThreeD);
+    let (_, p) = build(&cfg);
+    let x = input(&cfg, 2);
+    let without = p.forward(&x, false, None).unwrap();
+    let with = p.forward(&x, true, None).unwrap();
+    assert!(without.depth.is_none() && without.flow.is_none() && without.future.is_none());
+    let (a, b) = (without.action.unwrap(), with.action.unwrap());
+    let diff: f32 = (a.arm - b.arm)
+        .unwrap()
+        .abs()
+        .unwrap()
+        .max_all()
+        .unwrap()
+        .to_scalar()
+        .unwrap();
+    assert_eq!(diff, 0.0);
+}
+
+#[test]
+fn every_parameter_gets_a_gradient_and_moves_under_the_papers_loss() {
+    let cfg = tiny(Variant::ThreeD);
+    let (varmap, p) = build(&cfg);
+    let dev = Device::Cpu;
+    let b = 2;
+    let x = input(&cfg, b);
+    let chunk = Tensor::randn(0f32, 1.0, (b, cfg.action_chunk, cfg.arm_dims + 1), &dev).unwrap();
+    let noise = Tensor::randn(0f32, 1.0, (b, cfg.cvae.latent), &dev).unwrap();
+    let out = p.forward(&x, true, Some((&chunk, &noise))).unwrap();
+    let like = |t: &Tensor| Tensor::randn(0f32, 1.0, t.dims(), &dev).unwrap();
+    let depth = out.depth.unwrap();
+    let future = out.future.unwrap();
+    let flow = out.flow.unwrap();
+    let action = out.action.unwrap();
+    let (mu, logvar) = action.posterior.clone().unwrap();
+    let grip = chunk
+        .narrow(2, cfg.arm_dims, 1)
+        .unwrap()
+        .squeeze(2)
+        .unwrap()
+        .gt(0.0)
+        .unwrap()
+        .to_dtype(DType::F32)
+        .unwrap();
+    let terms = LossTerms {
+        depth: Some(loss::mse(&depth, &loss::normalize_patches(&like(&depth)).unwrap()).unwrap()),
+        future: Some(
+            loss::mse(&future, &loss::normalize_patches(&like(&future)).unwrap()).unwrap(),
+        ),
+        flow: Some(loss::mse(&flow, &like(&flow)).unwrap()),
+        arm: loss::smooth_l1(&action.arm, &chunk.narrow(2, 0, cfg.arm_dims).unwrap()).unwrap(),
+        gripper: loss::bce_with_logits(&action.gripper_logits, &grip).unwrap(),
+        kl: loss::kl_standard_normal(&mu, &logvar).unwrap(),
+    };
+    let total = loss::total(&terms, &cfg.loss, cfg.variant).unwrap();
+    let grads = total.backward().unwrap();
+    let data = varmap.data().lock().unwrap();
+    let before: Vec<(String, Tensor)> = data
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_tensor().copy().unwrap()))
+        .collect();
+    for (name, var) in data.iter() {
+        let g = grads
+            .get(var.as_tensor())
+            .unwrap_or_else(|| panic!("no gradient reaches `{name}`"));
+        let size: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
+        assert!(size > 0.0, "zero gradient on `{name}`");
+    }
+    drop(data);
+    let mut opt = AdamW::new(
+        varmap.all_vars(),
+        ParamsAdamW {
+            lr: 1e-3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    opt.step(&grads).unwrap();
+    let data = varmap.data().lock().unwrap();
+    for (name, old) in before {
+        let moved: f32 = (data[&name].as_tensor() - &old)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .to_scalar()
+            .unwrap();
+        assert!(
+            moved > 0.0,
+            "`{name}` did not change after an optimiser step"
+        );
+    }
+}
