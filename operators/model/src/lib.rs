@@ -11,6 +11,7 @@
 //!   learned [`Queries`]; the [`decoder`]s (patch and flow, with MAE's 2-D sin-cos);
 //! - [`ActionHead`]: the CVAE action chunk head (z = 0 at inference);
 //! - [`Policy`]: all of it on encoder features, aux heads on or off;
+//! - [`checkpoint`]: weights, config and normalisation stats in one folder;
 //! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
 //!   learning rate and global-norm gradient clipping (candle-nn has neither).
 //!
@@ -19,6 +20,7 @@
 
 mod action_head;
 mod backbone;
+pub mod checkpoint;
 mod config;
 pub mod decoder;
 mod embed;
