@@ -175,13 +175,7 @@ mod tests {
             + loss::kl_standard_normal(&mu, &logvar).unwrap())
         .unwrap();
         let grads = l.backward().unwrap();
-        for (name, var) in varmap.data().lock().unwrap().iter() {
-            let g = grads
-                .get(var.as_tensor())
-                .unwrap_or_else(|| panic!("no gradient reaches `{name}`"));
-            let size: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
-            assert!(size > 0.0, "zero gradient on `{name}`");
-        }
+        crate::testing::assert_every_parameter_has_gradient(&varmap, &grads);
         // Inference: no chunk needed, no posterior, deterministic.
         let i1 = head.forward(&query, None).unwrap();
         let i2 = head.forward(&query, None).unwrap();

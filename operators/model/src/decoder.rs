@@ -200,17 +200,6 @@ mod tests {
     use candle_core::DType;
     use candle_nn::VarMap;
 
-    fn grads_reach_all(varmap: &VarMap, loss: &Tensor) {
-        let grads = loss.backward().unwrap();
-        for (name, var) in varmap.data().lock().unwrap().iter() {
-            let g = grads
-                .get(var.as_tensor())
-                .unwrap_or_else(|| panic!("no gradient reaches `{name}`"));
-            let size: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
-            assert!(size > 0.0, "zero gradient on `{name}`");
-        }
-    }
-
     #[test]
     fn sincos_positions_are_distinct_and_follow_the_formula() {
         let p = sincos_2d(4, 8, &Device::Cpu)
@@ -253,7 +242,7 @@ mod tests {
         let loss = ((out - t1).unwrap().sqr().unwrap().mean_all().unwrap()
             + (tau - t2).unwrap().sqr().unwrap().mean_all().unwrap())
         .unwrap();
-        grads_reach_all(&varmap, &loss);
+        crate::testing::assert_every_parameter_has_gradient(&varmap, &loss.backward().unwrap());
     }
 
     #[test]

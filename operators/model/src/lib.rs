@@ -31,6 +31,7 @@ pub mod nn;
 mod policy;
 mod resampler;
 pub mod schedule;
+pub mod testing;
 mod variant;
 
 pub use action_head::{ActionHead, ActionPrediction};

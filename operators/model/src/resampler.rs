@@ -138,12 +138,6 @@ mod tests {
             .mean_all()
             .unwrap();
         let grads = loss.backward().unwrap();
-        for (name, var) in varmap.data().lock().unwrap().iter() {
-            let g = grads
-                .get(var.as_tensor())
-                .unwrap_or_else(|| panic!("no gradient reaches `{name}`"));
-            let size: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
-            assert!(size > 0.0, "zero gradient on `{name}`");
-        }
+        crate::testing::assert_every_parameter_has_gradient(&varmap, &grads);
     }
 }

@@ -42,19 +42,8 @@ fn every_parameter_gets_a_gradient_and_moves_after_one_step() {
         "{} parameters",
         vars.len()
     );
-    let data = varmap.data().lock().unwrap();
-    let before: Vec<(String, Tensor)> = data
-        .iter()
-        .map(|(k, v)| (k.clone(), v.as_tensor().copy().unwrap()))
-        .collect();
-    for (name, var) in data.iter() {
-        let g = grads
-            .get(var.as_tensor())
-            .unwrap_or_else(|| panic!("no gradient reaches `{name}`"));
-        let size: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
-        assert!(size > 0.0, "zero gradient on `{name}`");
-    }
-    drop(data);
+    testing::assert_every_parameter_has_gradient(&varmap, &grads);
+    let before = testing::snapshot(&varmap);
     let mut opt = AdamW::new(
         vars,
         ParamsAdamW {
@@ -64,22 +53,7 @@ fn every_parameter_gets_a_gradient_and_moves_after_one_step() {
     )
     .unwrap();
     opt.step(&grads).unwrap();
-    let data = varmap.data().lock().unwrap();
-    for (name, old) in before {
-        let new = data[&name].as_tensor();
-        let moved: f32 = (new - &old)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .sum_all()
-            .unwrap()
-            .to_scalar()
-            .unwrap();
-        assert!(
-            moved > 0.0,
-            "`{name}` did not change after an optimiser step"
-        );
-    }
+    testing::assert_every_parameter_moved(&varmap, &before);
 }
 
 #[test]

@@ -6,32 +6,7 @@ use foresight_model::checkpoint::{self, CheckpointError, NormStats};
 use foresight_model::*;
 
 fn tiny() -> Config {
-    let mut c = Config::small();
-    c.history = 2;
-    c.image_size = 32;
-    c.d_model = 32;
-    c.heads = 4;
-    c.mlp = 64;
-    c.layers = 1;
-    c.decoder = DecoderConfig {
-        width: 16,
-        layers: 1,
-        heads: 2,
-        patch_size: 16,
-    };
-    c.cvae = CvaeConfig {
-        latent: 4,
-        width: 16,
-        blocks: 1,
-        heads: 2,
-    };
-    c.resampler = ResamplerConfig {
-        depth: 1,
-        heads: 2,
-        head_dim: 8,
-        latents: 2,
-    };
-    c
+    testing::tiny_config()
 }
 
 fn stats() -> NormStats {

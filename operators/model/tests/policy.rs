@@ -7,31 +7,7 @@ use foresight_model::loss::{self, LossTerms};
 use foresight_model::*;
 
 fn tiny(variant: Variant) -> Config {
-    let mut c = Config::small();
-    c.history = 2;
-    c.image_size = 32;
-    c.d_model = 32;
-    c.heads = 4;
-    c.mlp = 64;
-    c.layers = 1;
-    c.decoder = DecoderConfig {
-        width: 16,
-        layers: 1,
-        heads: 2,
-        patch_size: 16,
-    };
-    c.cvae = CvaeConfig {
-        latent: 4,
-        width: 16,
-        blocks: 1,
-        heads: 2,
-    };
-    c.resampler = ResamplerConfig {
-        depth: 1,
-        heads: 2,
-        head_dim: 8,
-        latents: 2,
-    };
+    let mut c = testing::tiny_config();
     c.variant = variant;
     c
 }
@@ -156,19 +132,8 @@ fn every_parameter_gets_a_gradient_and_moves_under_the_papers_loss() {
     };
     let total = loss::total(&terms, &cfg.loss, cfg.variant).unwrap();
     let grads = total.backward().unwrap();
-    let data = varmap.data().lock().unwrap();
-    let before: Vec<(String, Tensor)> = data
-        .iter()
-        .map(|(k, v)| (k.clone(), v.as_tensor().copy().unwrap()))
-        .collect();
-    for (name, var) in data.iter() {
-        let g = grads
-            .get(var.as_tensor())
-            .unwrap_or_else(|| panic!("no gradient reaches `{name}`"));
-        let size: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
-        assert!(size > 0.0, "zero gradient on `{name}`");
-    }
-    drop(data);
+    testing::assert_every_parameter_has_gradient(&varmap, &grads);
+    let before = testing::snapshot(&varmap);
     let mut opt = AdamW::new(
         varmap.all_vars(),
         ParamsAdamW {
@@ -178,19 +143,5 @@ fn every_parameter_gets_a_gradient_and_moves_under_the_papers_loss() {
     )
     .unwrap();
     opt.step(&grads).unwrap();
-    let data = varmap.data().lock().unwrap();
-    for (name, old) in before {
-        let moved: f32 = (data[&name].as_tensor() - &old)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .sum_all()
-            .unwrap()
-            .to_scalar()
-            .unwrap();
-        assert!(
-            moved > 0.0,
-            "`{name}` did not change after an optimiser step"
-        );
-    }
+    testing::assert_every_parameter_moved(&varmap, &before);
 }

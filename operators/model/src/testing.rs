@@ -1,0 +1,79 @@
+//! Checks shared by this crate's tests and by crates that train models built on
+//! it: the property that catches candle's fused ops without a backward pass.
+
+use candle_core::Tensor;
+use candle_core::backprop::GradStore;
+use candle_nn::VarMap;
+
+use crate::{Config, CvaeConfig, DecoderConfig, ResamplerConfig};
+
+/// A config small enough for a test to build and run the whole model in
+/// milliseconds (2 steps, 32² images, width 32, one layer everywhere).
+pub fn tiny_config() -> Config {
+    let mut c = Config::small();
+    c.history = 2;
+    c.image_size = 32;
+    c.d_model = 32;
+    c.heads = 4;
+    c.mlp = 64;
+    c.layers = 1;
+    c.decoder = DecoderConfig {
+        width: 16,
+        layers: 1,
+        heads: 2,
+        patch_size: 16,
+    };
+    c.cvae = CvaeConfig {
+        latent: 4,
+        width: 16,
+        blocks: 1,
+        heads: 2,
+    };
+    c.resampler = ResamplerConfig {
+        depth: 1,
+        heads: 2,
+        head_dim: 8,
+        latents: 2,
+    };
+    c
+}
+
+/// Panics naming the first parameter of `varmap` whose gradient is absent or zero.
+pub fn assert_every_parameter_has_gradient(varmap: &VarMap, grads: &GradStore) {
+    let data = varmap.data().lock().expect("varmap lock");
+    for (name, var) in data.iter() {
+        let g = grads
+            .get(var.as_tensor())
+            .unwrap_or_else(|| panic!("no gradient reaches `{name}`"));
+        let size: f32 = g
+            .abs()
+            .and_then(|a| a.sum_all())
+            .and_then(|s| s.to_scalar())
+            .expect("gradient norm");
+        assert!(size > 0.0, "zero gradient on `{name}`");
+    }
+}
+
+/// A copy of every parameter, to compare after an optimiser step.
+pub fn snapshot(varmap: &VarMap) -> Vec<(String, Tensor)> {
+    let data = varmap.data().lock().expect("varmap lock");
+    data.iter()
+        .map(|(k, v)| (k.clone(), v.as_tensor().copy().expect("copy")))
+        .collect()
+}
+
+/// Panics naming the first parameter that equals its `before` value.
+pub fn assert_every_parameter_moved(varmap: &VarMap, before: &[(String, Tensor)]) {
+    let data = varmap.data().lock().expect("varmap lock");
+    for (name, old) in before {
+        let moved: f32 = (data[name].as_tensor() - old)
+            .and_then(|d| d.abs())
+            .and_then(|d| d.sum_all())
+            .and_then(|s| s.to_scalar())
+            .expect("difference");
+        assert!(
+            moved > 0.0,
+            "`{name}` did not change after an optimiser step"
+        );
+    }
+}
