@@ -11,6 +11,7 @@
 //!   learned [`Queries`]; the [`decoder`]s (patch and flow, with MAE's 2-D sin-cos);
 //! - [`ActionHead`]: the CVAE action chunk head (z = 0 at inference);
 //! - [`Policy`]: all of it on encoder features, aux heads on or off;
+//! - [`vit`]: the frozen MAE ViT-B/16 encoder under the public checkpoint's names;
 //! - [`checkpoint`]: weights, config and normalisation stats in one folder;
 //! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
 //!   learning rate and global-norm gradient clipping (candle-nn has neither).
@@ -33,6 +34,7 @@ mod resampler;
 pub mod schedule;
 pub mod testing;
 mod variant;
+pub mod vit;
 
 pub use action_head::{ActionHead, ActionPrediction};
 pub use backbone::Backbone;
