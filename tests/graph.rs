@@ -133,3 +133,55 @@ fn check_rrd(rrd: &std::path::Path) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn the_gt_tracks_ablation_swaps_only_the_tracker() {
+    common::require_binaries(&["camera", "depth-annotator", "tracker", "recorder", "viewer"]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("gt.mcap");
+    let root = common::root();
+    let doc = common::rewrite("dataflows/gt-tracks.yml", |id, node| match id {
+        "camera" => common::replace_arg(
+            node,
+            "../recordings/",
+            &format!("{}/recordings/", root.display()),
+        ),
+        "recorder" => common::replace_arg(node, "../out/annotated-gt.mcap", &out.to_string_lossy()),
+        "viewer" => common::replace_arg(
+            node,
+            "../out/session-gt.rrd",
+            &dir.path().join("gt.rrd").to_string_lossy(),
+        ),
+        _ => {}
+    });
+    common::run(&doc, dir.path(), Duration::from_secs(240));
+    let original = Session::open_intact(root.join(BUNDLED)).unwrap();
+    let s = Session::open_intact(&out).unwrap();
+    let tracks: Vec<Tracks> = s
+        .topic("tracks")
+        .map(|m| {
+            let (array, meta) = m.decode().unwrap();
+            Tracks::from_arrow(&array, &meta).unwrap()
+        })
+        .collect();
+    let expected: i64 = original
+        .info
+        .episodes
+        .iter()
+        .map(|e| e.steps.unwrap() - 5)
+        .sum();
+    assert_eq!(tracks.len() as i64, expected);
+    // Ground truth moves the points on the puck while the arm carries it.
+    let moving = tracks.iter().any(|t| {
+        (0..t.points).any(|p| {
+            let ([u0, v0, _], [u5, v5, _]) = (t.at(0, p), t.at(5, p));
+            t.visible[5 * t.points + p] && (u5 - u0).hypot(v5 - v0) > 1.0
+        })
+    });
+    assert!(moving, "no ground-truth point moved");
+    // Everything but the tracks is the same as the original.
+    let (a, b) = (lossless_by_topic(&original), lossless_by_topic(&s));
+    for (topic, payloads) in &a {
+        assert_eq!(b.get(topic), Some(payloads), "`{topic}` differs");
+    }
+}
