@@ -4,10 +4,12 @@
 //!   damage of an MCAP session.
 //! - `foresight dump SESSION TOPIC` — one line per message of a topic.
 //! - `foresight bench graph` — collection and replay rates, latency, bottleneck.
+//! - `foresight bench model` — policy step latency, aux heads on and off.
 //! - `foresight compare A B` — whether two sessions hold the same lossless payloads,
 //!   topic by topic (a replay re-recorded must match its original byte for byte).
 
 mod bench;
+mod bench_model;
 mod compare;
 mod inspect;
 
@@ -69,6 +71,15 @@ enum BenchCommand {
         #[arg(long, default_value_t = 3)]
         episodes: usize,
     },
+    /// Policy step latency with and without the aux heads (random weights).
+    Model {
+        /// Config preset: `paper` or `small`.
+        #[arg(long, default_value = "small")]
+        config: String,
+        /// Timed steps.
+        #[arg(long, default_value_t = 20)]
+        steps: usize,
+    },
 }
 
 fn main() -> ExitCode {
@@ -84,6 +95,9 @@ fn main() -> ExitCode {
                     episodes,
                 },
         } => bench::graph(&resolutions, episodes).map(|()| ExitCode::SUCCESS),
+        Command::Bench {
+            which: BenchCommand::Model { config, steps },
+        } => bench_model::run(&config, steps).map(|()| ExitCode::SUCCESS),
     };
     match result {
         Ok(code) => code,
