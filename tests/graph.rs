@@ -18,6 +18,35 @@ fn lossless_by_topic(s: &Session) -> BTreeMap<String, Vec<Vec<u8>>> {
     map
 }
 
+/// The tracks of a session, decoded.
+fn tracks_of(s: &Session) -> Vec<Tracks> {
+    s.topic("tracks")
+        .map(|m| {
+            let (array, meta) = m.decode().unwrap();
+            Tracks::from_arrow(&array, &meta).unwrap()
+        })
+        .collect()
+}
+
+/// Tracks the graph must emit for a session: one per step with L - 1 successors.
+fn expected_tracks(s: &Session) -> usize {
+    s.info
+        .episodes
+        .iter()
+        .map(|e| e.steps.unwrap() as usize - 5)
+        .sum()
+}
+
+/// Whether some visible point travels more than a pixel over the 6 frames.
+fn some_point_moves(tracks: &[Tracks]) -> bool {
+    tracks.iter().any(|t| {
+        (0..t.points).any(|p| {
+            let ([u0, v0, _], [u5, v5, _]) = (t.at(0, p), t.at(5, p));
+            t.visible[5 * t.points + p] && (u5 - u0).hypot(v5 - v0) > 1.0
+        })
+    })
+}
+
 #[test]
 fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     common::require_binaries(&["camera", "depth-annotator", "tracker", "recorder", "viewer"]);
@@ -59,22 +88,10 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     assert_eq!(replayed.info.cameras, original.info.cameras);
 
     // Tracks: one per corner frame that has L-1 successors in its episode.
-    let tracks: Vec<Tracks> = replayed
-        .topic("tracks")
-        .map(|m| {
-            let (array, meta) = m.decode().unwrap();
-            Tracks::from_arrow(&array, &meta).unwrap()
-        })
-        .collect();
-    let expected: i64 = original
-        .info
-        .episodes
-        .iter()
-        .map(|e| e.steps.unwrap() - 5)
-        .sum();
+    let tracks = tracks_of(&replayed);
     assert_eq!(
-        tracks.len() as i64,
-        expected,
+        tracks.len(),
+        expected_tracks(&original),
         "tracks per episode = steps - (L - 1)"
     );
     for t in &tracks {
@@ -91,13 +108,7 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
         }
     }
     // The arm moves: some tracked points travel more than a pixel over 6 frames.
-    let moving = tracks.iter().any(|t| {
-        (0..t.points).any(|p| {
-            let ([u0, v0, _], [u5, v5, _]) = (t.at(0, p), t.at(5, p));
-            t.visible[5 * t.points + p] && (u5 - u0).hypot(v5 - v0) > 1.0
-        })
-    });
-    assert!(moving, "no tracked point moved");
+    assert!(some_point_moves(&tracks), "no tracked point moved");
     check_rrd(&rrd);
     // Foxglove channels are there for viewers.
     for topic in [
@@ -157,28 +168,10 @@ fn the_gt_tracks_ablation_swaps_only_the_tracker() {
     common::run(&doc, dir.path(), Duration::from_secs(240));
     let original = Session::open_intact(root.join(BUNDLED)).unwrap();
     let s = Session::open_intact(&out).unwrap();
-    let tracks: Vec<Tracks> = s
-        .topic("tracks")
-        .map(|m| {
-            let (array, meta) = m.decode().unwrap();
-            Tracks::from_arrow(&array, &meta).unwrap()
-        })
-        .collect();
-    let expected: i64 = original
-        .info
-        .episodes
-        .iter()
-        .map(|e| e.steps.unwrap() - 5)
-        .sum();
-    assert_eq!(tracks.len() as i64, expected);
+    let tracks = tracks_of(&s);
+    assert_eq!(tracks.len(), expected_tracks(&original));
     // Ground truth moves the points on the puck while the arm carries it.
-    let moving = tracks.iter().any(|t| {
-        (0..t.points).any(|p| {
-            let ([u0, v0, _], [u5, v5, _]) = (t.at(0, p), t.at(5, p));
-            t.visible[5 * t.points + p] && (u5 - u0).hypot(v5 - v0) > 1.0
-        })
-    });
-    assert!(moving, "no ground-truth point moved");
+    assert!(some_point_moves(&tracks), "no ground-truth point moved");
     // Everything but the tracks is the same as the original.
     let (a, b) = (lossless_by_topic(&original), lossless_by_topic(&s));
     for (topic, payloads) in &a {
