@@ -160,15 +160,7 @@ mod tests {
         assert_eq!(p.gripper_logits.dims(), &[b, k]);
         let (mu, logvar) = p.posterior.clone().unwrap();
         let target_arm = chunk.narrow(2, 0, cfg.arm_dims).unwrap();
-        let target_grip = chunk
-            .narrow(2, cfg.arm_dims, 1)
-            .unwrap()
-            .squeeze(2)
-            .unwrap()
-            .gt(0.0)
-            .unwrap()
-            .to_dtype(DType::F32)
-            .unwrap();
+        let target_grip = crate::testing::gripper_targets(&chunk, cfg.arm_dims);
         let l = ((loss::smooth_l1(&p.arm, &target_arm).unwrap()
             + loss::bce_with_logits(&p.gripper_logits, &target_grip).unwrap())
         .unwrap()
@@ -180,14 +172,7 @@ mod tests {
         let i1 = head.forward(&query, None).unwrap();
         let i2 = head.forward(&query, None).unwrap();
         assert!(i1.posterior.is_none());
-        let diff: f32 = (i1.arm - i2.arm)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar()
-            .unwrap();
+        let diff: f32 = crate::testing::max_abs_diff(&i1.arm, &i2.arm);
         assert_eq!(diff, 0.0);
     }
 }

@@ -77,3 +77,22 @@ pub fn assert_every_parameter_moved(varmap: &VarMap, before: &[(String, Tensor)]
         );
     }
 }
+
+/// The largest absolute difference between two tensors of one shape.
+pub fn max_abs_diff(a: &Tensor, b: &Tensor) -> f32 {
+    (a - b)
+        .and_then(|d| d.abs())
+        .and_then(|d| d.max_all())
+        .and_then(|m| m.to_scalar())
+        .expect("difference")
+}
+
+/// Gripper targets in {0, 1} from the last column of a true chunk `[b, K, arm + 1]`.
+pub fn gripper_targets(chunk: &Tensor, arm_dims: usize) -> Tensor {
+    chunk
+        .narrow(2, arm_dims, 1)
+        .and_then(|g| g.squeeze(2))
+        .and_then(|g| g.gt(0.0))
+        .and_then(|g| g.to_dtype(candle_core::DType::F32))
+        .expect("gripper column")
+}

@@ -62,14 +62,7 @@ fn a_checkpoint_roundtrips_to_the_same_actions() {
         .action
         .unwrap()
         .arm;
-    let diff: f32 = (a - b)
-        .unwrap()
-        .abs()
-        .unwrap()
-        .max_all()
-        .unwrap()
-        .to_scalar()
-        .unwrap();
+    let diff: f32 = testing::max_abs_diff(&a, &b);
     assert_eq!(diff, 0.0, "loaded weights give other actions");
 }
 

@@ -84,14 +84,7 @@ fn inference_output_does_not_depend_on_the_aux_heads() {
     let with = p.forward(&x, true, None).unwrap();
     assert!(without.depth.is_none() && without.flow.is_none() && without.future.is_none());
     let (a, b) = (without.action.unwrap(), with.action.unwrap());
-    let diff: f32 = (a.arm - b.arm)
-        .unwrap()
-        .abs()
-        .unwrap()
-        .max_all()
-        .unwrap()
-        .to_scalar()
-        .unwrap();
+    let diff: f32 = testing::max_abs_diff(&a.arm, &b.arm);
     assert_eq!(diff, 0.0);
 }
 
@@ -111,15 +104,7 @@ fn every_parameter_gets_a_gradient_and_moves_under_the_papers_loss() {
     let flow = out.flow.unwrap();
     let action = out.action.unwrap();
     let (mu, logvar) = action.posterior.clone().unwrap();
-    let grip = chunk
-        .narrow(2, cfg.arm_dims, 1)
-        .unwrap()
-        .squeeze(2)
-        .unwrap()
-        .gt(0.0)
-        .unwrap()
-        .to_dtype(DType::F32)
-        .unwrap();
+    let grip = testing::gripper_targets(&chunk, cfg.arm_dims);
     let terms = LossTerms {
         depth: Some(loss::mse(&depth, &loss::normalize_patches(&like(&depth)).unwrap()).unwrap()),
         future: Some(
