@@ -3,6 +3,8 @@
 //! - `foresight inspect SESSION` — topics, message counts, episodes, cameras and
 //!   damage of an MCAP session.
 //! - `foresight dump SESSION TOPIC` — one line per message of a topic.
+//! - `foresight train --config small --data SESSION... --out DIR` — train the
+//!   policy (checkpoint, `losses.csv`, `losses.png`; `--resume` continues).
 //! - `foresight bench graph` — collection and replay rates, latency, bottleneck.
 //! - `foresight bench model` — policy step latency, aux heads on and off.
 //! - `foresight compare A B` — whether two sessions hold the same lossless payloads,
@@ -12,6 +14,7 @@ mod bench;
 mod bench_model;
 mod compare;
 mod inspect;
+mod train;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,6 +46,8 @@ enum Command {
         /// The topic to list.
         topic: String,
     },
+    /// Train the policy on MCAP sessions (checkpoint, loss curves, resume).
+    Train(train::TrainArgs),
     /// Benchmarks (programs, not tests): see README, Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -88,6 +93,7 @@ fn main() -> ExitCode {
         Command::Inspect { session } => inspect::run(&session),
         Command::Compare { a, b, topics } => compare::run(&a, &b, &topics),
         Command::Dump { session, topic } => inspect::dump(&session, &topic),
+        Command::Train(args) => train::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Bench {
             which:
                 BenchCommand::Graph {

@@ -32,6 +32,7 @@ pub mod loss;
 mod mask;
 pub mod nn;
 mod policy;
+pub mod processor;
 mod resampler;
 pub mod schedule;
 pub mod testing;

@@ -1,0 +1,333 @@
+//! The training loop: batches from [`Prepared`], the paper's loss, AdamW with
+//! warm-up and cosine decay, global-norm clipping, a seed, a progress bar with
+//! the losses, per-term curves (`losses.csv`, `losses.png`), and checkpoints
+//! (`model.safetensors`, `config.yaml`, `normalization.json`,
+//! `optimizer.safetensors`, `train_state.json`) that `resume` continues from.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use candle_core::{Device, Tensor};
+use candle_nn::{VarBuilder, VarMap};
+use foresight_model::loss::{
+    LossTerms, bce_with_logits, kl_standard_normal, mse, smooth_l1, total,
+};
+use foresight_model::processor::Normalizer;
+use foresight_model::schedule::{WarmupCosine, clip_grad_norm};
+use foresight_model::{Config, Policy, checkpoint};
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::{Rng, SeedableRng, rngs::StdRng};
+use serde::{Deserialize, Serialize};
+
+use crate::batch::{Batch, make_batch};
+use crate::optim::{AdamW, AdamWConfig};
+use crate::plot::plot_losses;
+use crate::{Prepared, TrainError};
+
+/// Settings of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainOptions {
+    /// Optimiser steps in all.
+    pub steps: usize,
+    /// Samples per step.
+    pub batch_size: usize,
+    /// Peak learning rate.
+    pub lr: f64,
+    /// Warm-up steps.
+    pub warmup: usize,
+    /// AdamW weight decay.
+    pub weight_decay: f64,
+    /// Global gradient-norm limit.
+    pub clip: f64,
+    /// Seed of sampling, shifts and CVAE noise.
+    pub seed: u64,
+    /// Steps between checkpoints (and at the end).
+    pub save_every: usize,
+}
+
+/// The losses of one step, as written to `losses.csv`.
+pub const COLUMNS: [&str; 10] = [
+    "step",
+    "lr",
+    "total",
+    "arm",
+    "gripper",
+    "kl",
+    "depth",
+    "future",
+    "flow",
+    "grad_norm",
+];
+
+/// Where a run stands (`train_state.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct TrainState {
+    step: usize,
+    options: TrainOptions,
+}
+
+/// What a finished run reports.
+#[derive(Debug, Clone)]
+pub struct TrainReport {
+    /// Steps run in this call.
+    pub steps: usize,
+    /// Seconds of training (preparation excluded).
+    pub seconds: f64,
+    /// Samples per second.
+    pub samples_per_s: f64,
+    /// The last logged row.
+    pub last: Vec<f64>,
+}
+
+/// Masked MSE of flow predictions.
+fn flow_loss(pred: &Tensor, target: &Tensor, mask: &Tensor) -> candle_core::Result<Tensor> {
+    let sq = (pred - target)?.sqr()?.broadcast_mul(mask)?;
+    let coords = pred.dim(3)? as f64;
+    let count = (mask.sum_all()? * coords)?.maximum(1.0)?;
+    sq.sum_all()? / count
+}
+
+/// Standard-normal noise from the run's own generator (Box–Muller), so a seed
+/// reproduces a run.
+fn normal(rng: &mut StdRng, shape: (usize, usize), dev: &Device) -> candle_core::Result<Tensor> {
+    let n = shape.0 * shape.1;
+    let v: Vec<f32> = (0..n)
+        .map(|_| {
+            let (u1, u2): (f32, f32) = (rng.random_range(1e-7..1.0), rng.random());
+            (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+        })
+        .collect();
+    Tensor::from_vec(v, shape, dev)
+}
+
+/// The loss terms of a batch; `sample` uses the CVAE posterior (training).
+pub fn loss_terms(
+    policy: &Policy,
+    batch: &Batch,
+    noise: Option<&Tensor>,
+) -> candle_core::Result<LossTerms> {
+    let cfg = policy.config();
+    let training = noise.map(|n| (&batch.chunk, n));
+    let out = policy.forward(&batch.input, true, training)?;
+    let act = out.action.ok_or_else(|| {
+        candle_core::Error::Msg(
+            "pretraining configs have no action head; `foresight train` needs one".into(),
+        )
+    })?;
+    let arm_t = batch.chunk.narrow(2, 0, cfg.arm_dims)?;
+    let grip_t = batch.chunk.narrow(2, cfg.arm_dims, 1)?.squeeze(2)?;
+    let kl = match &act.posterior {
+        Some((mu, logvar)) => kl_standard_normal(mu, logvar)?,
+        None => Tensor::new(0f32, batch.chunk.device())?,
+    };
+    let pair = |p: &Option<Tensor>, t: &Option<Tensor>| -> candle_core::Result<Option<Tensor>> {
+        match (p, t) {
+            (Some(p), Some(t)) => Ok(Some(mse(p, t)?)),
+            _ => Ok(None),
+        }
+    };
+    let flow = match (&out.flow, &batch.flow) {
+        (Some(p), Some((t, m))) => Some(flow_loss(p, t, m)?),
+        _ => None,
+    };
+    Ok(LossTerms {
+        depth: pair(&out.depth, &batch.depth)?,
+        future: pair(&out.future, &batch.future)?,
+        flow,
+        arm: smooth_l1(&act.arm, &arm_t)?,
+        gripper: bce_with_logits(&act.gripper_logits, &grip_t)?,
+        kl,
+    })
+}
+
+fn scalar(t: &Option<Tensor>) -> Result<f64, TrainError> {
+    Ok(match t {
+        Some(t) => t.to_scalar::<f32>()? as f64,
+        None => f64::NAN,
+    })
+}
+
+/// Save weights, config, statistics, optimiser and state; files land whole
+/// (written beside, then renamed).
+fn save_all(
+    out: &Path,
+    cfg: &Config,
+    varmap: &VarMap,
+    norm: &Normalizer,
+    opt: &AdamW,
+    state: &TrainState,
+) -> Result<(), TrainError> {
+    let tmp = out.join(".saving");
+    checkpoint::save(&tmp, cfg, varmap, norm.stats())?;
+    opt.save(&tmp.join("optimizer.safetensors"))?;
+    let json = serde_json::to_string_pretty(state).map_err(|e| TrainError::Data(e.to_string()))?;
+    std::fs::write(tmp.join("train_state.json"), json).map_err(|e| TrainError::io(&tmp, e))?;
+    for f in [
+        "model.safetensors",
+        "config.yaml",
+        "normalization.json",
+        "optimizer.safetensors",
+        "train_state.json",
+    ] {
+        std::fs::rename(tmp.join(f), out.join(f)).map_err(|e| TrainError::io(&out.join(f), e))?;
+    }
+    std::fs::remove_dir(&tmp).map_err(|e| TrainError::io(&tmp, e))
+}
+
+/// Train `cfg` on `data` into `out`; with `resume`, continue the run saved there.
+pub fn train(
+    cfg: &Config,
+    data: &Prepared,
+    opts: &TrainOptions,
+    out: &Path,
+    resume: bool,
+    dev: &Device,
+) -> Result<TrainReport, TrainError> {
+    std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
+    let varmap = VarMap::new();
+    let policy = Policy::new(
+        cfg,
+        VarBuilder::from_varmap(&varmap, candle_core::DType::F32, dev),
+    )?;
+    let norm = Normalizer::new(cfg, data.stats.clone())?;
+    let vars: Vec<(String, candle_core::Var)> = varmap
+        .data()
+        .lock()
+        .map_err(|_| TrainError::Data("poisoned var map".into()))?
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    let mut opt = AdamW::new(
+        vars,
+        AdamWConfig {
+            weight_decay: opts.weight_decay,
+            ..Default::default()
+        },
+    )?;
+    let csv_path = out.join("losses.csv");
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    if resume {
+        checkpoint::load_weights(&out.join("model.safetensors"), &varmap, dev)?;
+        opt.load(&out.join("optimizer.safetensors"))?;
+        rows = crate::plot::read_csv(&csv_path)?
+            .into_iter()
+            .filter(|r| (r[0] as usize) <= opt.step)
+            .collect();
+    } else if out.join("model.safetensors").exists() {
+        return Err(TrainError::Data(format!(
+            "{} already holds a checkpoint; pass --resume to continue it or choose another --out",
+            out.display()
+        )));
+    }
+    let mut csv = std::fs::File::create(&csv_path).map_err(|e| TrainError::io(&csv_path, e))?;
+    writeln!(csv, "{}", COLUMNS.join(",")).map_err(|e| TrainError::io(&csv_path, e))?;
+    for r in &rows {
+        let line: Vec<String> = r.iter().map(|v| v.to_string()).collect();
+        writeln!(csv, "{}", line.join(",")).map_err(|e| TrainError::io(&csv_path, e))?;
+    }
+    let schedule = WarmupCosine {
+        peak_lr: opts.lr,
+        warmup_steps: opts.warmup,
+        total_steps: opts.steps,
+        floor: opts.lr * 0.01,
+    };
+    let n_windows = data.windows.windows.len();
+    if n_windows == 0 {
+        return Err(TrainError::Data(format!(
+            "no window of {} steps in the sessions",
+            cfg.history
+        )));
+    }
+    let start = opt.step;
+    let pb = ProgressBar::new(opts.steps as u64);
+    pb.set_style(
+        ProgressStyle::with_template("train [{bar:30}] {pos}/{len} {elapsed}<{eta} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb.set_position(start as u64);
+    let began = Instant::now();
+    let vars = opt.vars();
+    let mut last = Vec::new();
+    for step in start..opts.steps {
+        // One generator per step: a resumed run draws what the full run would have.
+        let mut rng =
+            StdRng::seed_from_u64(opts.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ step as u64);
+        let idx: Vec<usize> = (0..opts.batch_size)
+            .map(|_| rng.random_range(0..n_windows))
+            .collect();
+        let shifts: Vec<usize> = (0..opts.batch_size)
+            .map(|_| rng.random_range(0..data.shifts.len()))
+            .collect();
+        let batch = make_batch(data, cfg, &norm, &idx, &shifts, &mut rng, dev)?;
+        let noise = normal(&mut rng, (opts.batch_size, cfg.cvae.latent), dev)?;
+        let terms = loss_terms(&policy, &batch, Some(&noise))?;
+        let loss = total(&terms, &cfg.loss, cfg.variant)?;
+        let mut grads = loss.backward()?;
+        let grad_norm = clip_grad_norm(&vars, &mut grads, opts.clip)?;
+        let lr = schedule.lr(step);
+        opt.step(&grads, lr)?;
+        let row = vec![
+            (step + 1) as f64,
+            lr,
+            loss.to_scalar::<f32>()? as f64,
+            terms.arm.to_scalar::<f32>()? as f64,
+            terms.gripper.to_scalar::<f32>()? as f64,
+            terms.kl.to_scalar::<f32>()? as f64,
+            scalar(&terms.depth)?,
+            scalar(&terms.future)?,
+            scalar(&terms.flow)?,
+            grad_norm,
+        ];
+        if !row[2].is_finite() {
+            return Err(TrainError::Data(format!(
+                "step {}: the loss is {}; lower --lr",
+                step + 1,
+                row[2]
+            )));
+        }
+        let line: Vec<String> = row.iter().map(|v| v.to_string()).collect();
+        writeln!(csv, "{}", line.join(",")).map_err(|e| TrainError::io(&csv_path, e))?;
+        pb.set_message(format!(
+            "loss {:.4} arm {:.4} grip {:.3} depth {:.3} future {:.3} flow {:.5}",
+            row[2], row[3], row[4], row[6], row[7], row[8]
+        ));
+        pb.inc(1);
+        rows.push(row.clone());
+        last = row;
+        if (step + 1) % opts.save_every.max(1) == 0 || step + 1 == opts.steps {
+            csv.flush().map_err(|e| TrainError::io(&csv_path, e))?;
+            save_all(
+                out,
+                cfg,
+                &varmap,
+                &norm,
+                &opt,
+                &TrainState {
+                    step: step + 1,
+                    options: opts.clone(),
+                },
+            )?;
+            if let Err(e) = plot_losses(&rows, &out.join("losses.png")) {
+                pb.println(format!("warning: no loss plot: {e}"));
+            }
+        }
+    }
+    pb.finish();
+    let seconds = began.elapsed().as_secs_f64();
+    let steps = opts.steps.saturating_sub(start);
+    Ok(TrainReport {
+        steps,
+        seconds,
+        samples_per_s: (steps * opts.batch_size) as f64 / seconds.max(1e-9),
+        last,
+    })
+}
+
+/// The checkpoint files a run writes.
+pub fn checkpoint_files(out: &Path) -> Vec<PathBuf> {
+    ["model.safetensors", "config.yaml", "normalization.json"]
+        .iter()
+        .map(|f| out.join(f))
+        .collect()
+}
