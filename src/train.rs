@@ -52,6 +52,9 @@ pub struct TrainArgs {
     /// Cameras, main view first.
     #[arg(long, value_delimiter = ',', default_value = "corner,gripperPOV")]
     pub cameras: Vec<String>,
+    /// Train on these episode indices only (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub episodes: Vec<i64>,
     /// Folder of the frozen encoders' weights (made by scripts/setup.sh).
     #[arg(long, default_value = "models")]
     pub models: PathBuf,
@@ -76,6 +79,7 @@ pub fn run(a: &TrainArgs) -> Result<()> {
         cameras: a.cameras.clone(),
         models_dir: a.models.clone(),
         shift_px: a.shift_px,
+        episodes: a.episodes.clone(),
     };
     let t0 = std::time::Instant::now();
     let data = prepare(&cfg, &sessions, &spec, &dev)?;

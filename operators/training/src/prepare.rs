@@ -73,6 +73,8 @@ pub struct DataSpec {
     pub models_dir: std::path::PathBuf,
     /// Pixels of the random shift (0: no augmentation).
     pub shift_px: i32,
+    /// Only these episode indices (all when empty).
+    pub episodes: Vec<i64>,
 }
 
 fn bar(len: usize, what: &str) -> ProgressBar {
@@ -147,9 +149,11 @@ pub fn prepare(
                 d.reason
             );
         }
-        for ep in
-            episodes(&session).map_err(|e| TrainError::Data(format!("{}: {e}", path.display())))?
-        {
+        let chosen = episodes(&session)
+            .map_err(|e| TrainError::Data(format!("{}: {e}", path.display())))?
+            .into_iter()
+            .filter(|e| spec.episodes.is_empty() || spec.episodes.contains(&e.index));
+        for ep in chosen {
             let main = &spec.cameras[0];
             let recorded = ep.steps.iter().any(|s| s.tracks.is_some());
             let made = if recorded {

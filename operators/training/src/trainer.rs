@@ -331,3 +331,33 @@ pub fn checkpoint_files(out: &Path) -> Vec<PathBuf> {
         .map(|f| out.join(f))
         .collect()
 }
+
+/// Offline action error of a policy at inference (z = 0, no shift) over every
+/// window of `data`: SmoothL1 of the normalised arm chunk and the share of
+/// gripper commands that match.
+pub fn action_error(
+    policy: &Policy,
+    data: &Prepared,
+    dev: &Device,
+) -> Result<(f64, f64), TrainError> {
+    let cfg = policy.config();
+    let norm = Normalizer::new(cfg, data.stats.clone())?;
+    let n = data.windows.windows.len();
+    let (mut arm_sum, mut grip_hits, mut grip_count) = (0.0, 0.0, 0.0);
+    let mut rng = StdRng::seed_from_u64(0);
+    for chunk in (0..n).collect::<Vec<_>>().chunks(32) {
+        let shifts = vec![0; chunk.len()];
+        let batch = make_batch(data, cfg, &norm, chunk, &shifts, &mut rng, dev)?;
+        let out = policy.forward(&batch.input, false, None)?;
+        let act = out
+            .action
+            .ok_or_else(|| TrainError::Data("the policy has no action head".into()))?;
+        let arm_t = batch.chunk.narrow(2, 0, cfg.arm_dims)?;
+        arm_sum += smooth_l1(&act.arm, &arm_t)?.to_scalar::<f32>()? as f64 * chunk.len() as f64;
+        let grip_t = batch.chunk.narrow(2, cfg.arm_dims, 1)?.squeeze(2)?;
+        let hits = act.gripper_logits.gt(0.0)?.to_dtype(candle_core::DType::F32)?.eq(&grip_t)?;
+        grip_hits += hits.to_dtype(candle_core::DType::F32)?.sum_all()?.to_scalar::<f32>()? as f64;
+        grip_count += hits.elem_count() as f64;
+    }
+    Ok((arm_sum / n.max(1) as f64, grip_hits / grip_count.max(1.0)))
+}
