@@ -1,12 +1,16 @@
-# The default graph: the bundled session replays through depth annotation and
-# tracking into a new, annotated session.
+# The default graph: the bundled session replays through depth annotation,
+# tracking and the trained policy into a new, annotated session.
 #
 #   camera (replay) ─frames─▶ depth-annotator ─frames─▶ tracker ─tracks─▶ recorder, viewer
-#        └── proprio, object_poses, episode, action ─────────────────────▶ recorder
+#                                             └─frames─▶ policy ─action, action_chunk─▶ recorder
+#        └── proprio, object_poses, episode, action ────────────────────────────────▶ recorder
+#        └── proprio, episode, action (as recorded_action) ─▶ policy
 #   recorder ─ack─▶ camera   (flow control: the replay never outruns the recorder)
 #
 # Run from the repository root:  dora run dataflow.yml
-# Writes out/annotated.mcap and out/session.rrd. Settings are each node's flags
+# Writes out/annotated.mcap (with the policy's actions as `policy_action` and
+# `policy_chunk`), out/session.rrd and out/policy.json (the offline action error,
+# also printed by the policy at the end). Settings are each node's flags
 # (`target/release/<node> --help`).
 nodes:
   - id: camera
@@ -32,6 +36,16 @@ nodes:
       frames: {source: depth-annotator/frames, queue_size: 64, queue_policy: backpressure}
     outputs: [tracks]
 
+  - id: policy
+    path: target/release/policy
+    args: --checkpoint recordings/policy-small --models models --cameras corner,gripperPOV --report out/policy.json
+    inputs:
+      frames: {source: depth-annotator/frames, queue_size: 64, queue_policy: backpressure}
+      proprio: {source: camera/proprio, queue_size: 64, queue_policy: backpressure}
+      episode: {source: camera/episode, queue_size: 64, queue_policy: backpressure}
+      recorded_action: {source: camera/action, queue_size: 64, queue_policy: backpressure}
+    outputs: [action, action_chunk]
+
   - id: recorder
     path: target/release/recorder
     args: --out out/annotated.mcap --ack-input frames
@@ -43,6 +57,8 @@ nodes:
       episode: {source: camera/episode, queue_size: 256, queue_policy: backpressure}
       action: {source: camera/action, queue_size: 256, queue_policy: backpressure}
       state: {source: camera/state, queue_size: 256, queue_policy: backpressure}
+      policy_action: {source: policy/action, queue_size: 256, queue_policy: backpressure}
+      policy_chunk: {source: policy/action_chunk, queue_size: 256, queue_policy: backpressure}
     outputs: [ack]
 
   - id: viewer

@@ -113,38 +113,50 @@ impl Policy {
         &self.cfg
     }
 
-    /// Backbone tokens `[b, n, d]` in layout order.
-    fn tokens(&self, x: &PolicyInput) -> Result<Tensor> {
-        let (b, t, views, _, _) = x.vision.dims5()?;
-        let c = &self.cfg;
-        if t != c.history || views < c.active_views() {
+    /// One step's backbone image tokens from its encoder tokens: `[b, views, 1 +
+    /// patches, vis_dim]` → `[b, views · (1 + r), d]` (CLS projected, patches
+    /// resampled and projected, view by view). A frame's tokens do not depend on
+    /// the rest of the window, so the policy node computes them once per frame.
+    pub fn frame_tokens(&self, vision: &Tensor) -> Result<Tensor> {
+        let (_, views, _, _) = vision.dims4()?;
+        if views < self.resamplers.len() {
             candle_core::bail!(
-                "policy: vision is {t} steps × {views} views, the config needs {} × {}",
-                c.history,
-                c.active_views()
+                "policy: {views} views, the config needs {}",
+                self.resamplers.len()
             );
         }
+        let mut pieces = Vec::new();
+        for (view, resampler) in self.resamplers.iter().enumerate() {
+            let tokens = vision.narrow(1, view, 1)?.squeeze(1)?;
+            let patches = tokens.dim(1)? - 1;
+            pieces.push(self.cls_proj.forward(&tokens.narrow(1, 0, 1)?)?);
+            pieces.push(
+                self.patch_proj
+                    .forward(&resampler.forward(&tokens.narrow(1, 1, patches)?)?)?,
+            );
+        }
+        Tensor::cat(&pieces, 1)
+    }
+
+    /// Backbone tokens `[b, n, d]` in layout order, from per-step frame tokens.
+    fn tokens(&self, frames: &[Tensor], x: &PolicyInput) -> Result<Tensor> {
+        let c = &self.cfg;
+        if frames.len() != c.history {
+            candle_core::bail!(
+                "policy: {} steps of frames, the config needs {}",
+                frames.len(),
+                c.history
+            );
+        }
+        let b = x.language.dim(0)?;
         let lang = self.language.forward(&x.language)?.unsqueeze(1)?;
         let flow_q = self.queries.flow(&x.start_px)?;
         let future_q = self.queries.future(b)?;
         let action_q = self.queries.action(b)?;
         let mut pieces = Vec::new();
-        for step in 0..t {
+        for (step, frame) in frames.iter().enumerate() {
             pieces.push(lang.clone());
-            for (view, resampler) in self.resamplers.iter().enumerate() {
-                let tokens = x
-                    .vision
-                    .narrow(1, step, 1)?
-                    .narrow(2, view, 1)?
-                    .squeeze(2)?
-                    .squeeze(1)?;
-                let patches = tokens.dim(1)? - 1;
-                pieces.push(self.cls_proj.forward(&tokens.narrow(1, 0, 1)?)?);
-                pieces.push(
-                    self.patch_proj
-                        .forward(&resampler.forward(&tokens.narrow(1, 1, patches)?)?)?,
-                );
-            }
+            pieces.push(frame.clone());
             if let Some(p) = &self.proprio {
                 pieces.push(
                     p.forward(&x.proprio.narrow(1, step, 1)?.squeeze(1)?)?
@@ -174,7 +186,30 @@ impl Policy {
         aux: bool,
         training: Option<(&Tensor, &Tensor)>,
     ) -> Result<PolicyOutput> {
-        let hidden = self.backbone.forward(&self.tokens(x)?)?;
+        let (_, t, views, _, _) = x.vision.dims5()?;
+        if t != self.cfg.history || views < self.cfg.active_views() {
+            candle_core::bail!(
+                "policy: vision is {t} steps × {views} views, the config needs {} × {}",
+                self.cfg.history,
+                self.cfg.active_views()
+            );
+        }
+        let frames = (0..t)
+            .map(|step| self.frame_tokens(&x.vision.narrow(1, step, 1)?.squeeze(1)?))
+            .collect::<Result<Vec<_>>>()?;
+        self.forward_frames(&frames, x, aux, training)
+    }
+
+    /// [`forward`](Self::forward) on frame tokens already made by
+    /// [`frame_tokens`](Self::frame_tokens), oldest first; `x.vision` is not read.
+    pub fn forward_frames(
+        &self,
+        frames: &[Tensor],
+        x: &PolicyInput,
+        aux: bool,
+        training: Option<(&Tensor, &Tensor)>,
+    ) -> Result<PolicyOutput> {
+        let hidden = self.backbone.forward(&self.tokens(frames, x)?)?;
         let action = match &self.action {
             Some(head) => Some(head.forward(
                 &self.last(&hidden, TokenKind::ActionQuery)?.squeeze(1)?,

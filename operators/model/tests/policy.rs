@@ -89,6 +89,37 @@ fn inference_output_does_not_depend_on_the_aux_heads() {
 }
 
 #[test]
+fn cached_frame_tokens_give_the_same_action_as_the_full_pass() {
+    let cfg = tiny(Variant::ThreeD);
+    let (_, p) = build(&cfg);
+    let x = input(&cfg, 1);
+    let full = p.forward(&x, false, None).unwrap().action.unwrap();
+    // As the node does: each frame's tokens made once, on arrival.
+    let frames: Vec<Tensor> = (0..cfg.history)
+        .map(|t| {
+            p.frame_tokens(&x.vision.narrow(1, t, 1).unwrap().squeeze(1).unwrap())
+                .unwrap()
+        })
+        .collect();
+    let cached = p
+        .forward_frames(&frames, &x, false, None)
+        .unwrap()
+        .action
+        .unwrap();
+    assert_eq!(testing::max_abs_diff(&full.arm, &cached.arm), 0.0);
+    // Frames in another order are another window: the action changes.
+    let mut swapped = frames.clone();
+    swapped.swap(0, cfg.history - 1);
+    let other = p
+        .forward_frames(&swapped, &x, false, None)
+        .unwrap()
+        .action
+        .unwrap();
+    assert!(testing::max_abs_diff(&full.arm, &other.arm) > 0.0);
+    assert!(p.forward_frames(&frames[1..], &x, false, None).is_err());
+}
+
+#[test]
 fn every_parameter_gets_a_gradient_and_moves_under_the_papers_loss() {
     let cfg = tiny(Variant::ThreeD);
     let (varmap, p) = build(&cfg);

@@ -355,8 +355,15 @@ pub fn action_error(
         let arm_t = batch.chunk.narrow(2, 0, cfg.arm_dims)?;
         arm_sum += smooth_l1(&act.arm, &arm_t)?.to_scalar::<f32>()? as f64 * chunk.len() as f64;
         let grip_t = batch.chunk.narrow(2, cfg.arm_dims, 1)?.squeeze(2)?;
-        let hits = act.gripper_logits.gt(0.0)?.to_dtype(candle_core::DType::F32)?.eq(&grip_t)?;
-        grip_hits += hits.to_dtype(candle_core::DType::F32)?.sum_all()?.to_scalar::<f32>()? as f64;
+        let hits = act
+            .gripper_logits
+            .gt(0.0)?
+            .to_dtype(candle_core::DType::F32)?
+            .eq(&grip_t)?;
+        grip_hits += hits
+            .to_dtype(candle_core::DType::F32)?
+            .sum_all()?
+            .to_scalar::<f32>()? as f64;
         grip_count += hits.elem_count() as f64;
     }
     Ok((arm_sum / n.max(1) as f64, grip_hits / grip_count.max(1.0)))

@@ -28,7 +28,11 @@ fn small_overfits_one_episode_and_resumes() {
     };
     let data = prepare(&cfg, &[session.as_path()], &spec, &dev).expect("run scripts/setup.sh");
     assert_eq!(data.episodes.len(), 1);
-    let untrained = Policy::new(&cfg, VarBuilder::from_varmap(&VarMap::new(), DType::F32, &dev)).unwrap();
+    let untrained = Policy::new(
+        &cfg,
+        VarBuilder::from_varmap(&VarMap::new(), DType::F32, &dev),
+    )
+    .unwrap();
     let (before, _) = action_error(&untrained, &data, &dev).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let mut opts = TrainOptions {
@@ -45,7 +49,9 @@ fn small_overfits_one_episode_and_resumes() {
     opts.steps = 100;
     let t0 = Instant::now();
     train(&cfg, &data, &opts, dir.path(), false, &dev).unwrap();
-    let err = train(&cfg, &data, &opts, dir.path(), false, &dev).unwrap_err().to_string();
+    let err = train(&cfg, &data, &opts, dir.path(), false, &dev)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("--resume"), "{err}");
     opts.steps = 150;
     let report = train(&cfg, &data, &opts, dir.path(), true, &dev).unwrap();

@@ -1,0 +1,250 @@
+//! [`Runner`]: the policy node's state, free of dora so it is tested directly.
+//!
+//! Frames, proprio and episode events arrive on separate inputs and in any order.
+//! A step runs once all of its cameras' frames and its proprio are in and its
+//! episode's instruction is known. Each frame is encoded once, on arrival (the
+//! frozen encoder, then the per-frame part of the policy: CLS projection and the
+//! perceiver resampler); a step keeps those tokens for the next T − 1 steps.
+//! Before T steps of an episode exist, the oldest step stands in for the missing ones.
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::path::Path;
+
+use candle_core::{Device, Tensor};
+use foresight_model::checkpoint::{self, Checkpoint};
+use foresight_model::language::Language;
+use foresight_model::processor::{Normalizer, Vision, resize_rgb8, rgb_tensor};
+use foresight_model::{Config, Policy, PolicyInput};
+use foresight_msgs::{ActionChunk, CameraFrame, EpisodeEvent, Header, Proprio};
+
+/// Steps waiting for a partner are dropped beyond this many, oldest first. On a
+/// full-speed replay proprio runs far ahead of the frames (which queue behind the
+/// encoder), so this is generous: a waiting step without frames is a few floats.
+const MAX_PENDING: usize = 4096;
+
+#[derive(Default)]
+struct Pending {
+    frames: Vec<Option<Tensor>>,
+    proprio: Option<Vec<f32>>,
+    stamp_ns: i64,
+}
+
+/// The policy's answer for one step.
+#[derive(Debug, Clone)]
+pub struct Answer {
+    /// The K-step chunk, raw action units.
+    pub chunk: ActionChunk,
+    /// Its first action: the one to execute now.
+    pub action: ActionChunk,
+}
+
+/// The policy node's state.
+pub struct Runner {
+    cfg: Config,
+    policy: Policy,
+    norm: Normalizer,
+    vision: Vision,
+    language: Language,
+    cameras: Vec<String>,
+    device: Device,
+    instructions: HashMap<i64, Tensor>,
+    embedded: HashMap<String, Tensor>,
+    pending: BTreeMap<(i64, i64), Pending>,
+    history: VecDeque<(i64, Tensor, Vec<f32>)>,
+    episode: Option<i64>,
+    start_px: Tensor,
+}
+
+impl Runner {
+    /// Load a checkpoint folder and the frozen encoders its config names.
+    pub fn load(ckpt: &Path, models: &Path, cameras: Vec<String>) -> eyre::Result<Self> {
+        let device = Device::Cpu;
+        let Checkpoint {
+            config,
+            policy,
+            stats,
+            ..
+        } = checkpoint::load(ckpt, &device)?;
+        if cameras.len() < config.active_views() {
+            eyre::bail!(
+                "{} cameras given ({cameras:?}); the checkpoint's config uses {} views",
+                cameras.len(),
+                config.active_views()
+            );
+        }
+        let norm = Normalizer::new(&config, stats)?;
+        let vision = Vision::load(config.vision, models, &device)?;
+        let language = Language::load(config.language, models, &device)?;
+        // Flow queries embed their start pixels; at inference they are a grid.
+        let side = (config.flow_points as f64).sqrt().ceil().max(1.0) as usize;
+        let cell = config.image_size as f32 / side as f32;
+        let grid: Vec<f32> = (0..config.flow_points)
+            .flat_map(|i| {
+                let (r, c) = (i / side, i % side);
+                [(c as f32 + 0.5) * cell, (r as f32 + 0.5) * cell]
+            })
+            .collect();
+        let start_px = Tensor::from_vec(grid, (1, config.flow_points, 2), &device)?;
+        Ok(Self {
+            cameras: cameras[..config.active_views()].to_vec(),
+            cfg: config,
+            policy,
+            norm,
+            vision,
+            language,
+            device,
+            instructions: HashMap::new(),
+            embedded: HashMap::new(),
+            pending: BTreeMap::new(),
+            history: VecDeque::new(),
+            episode: None,
+            start_px,
+        })
+    }
+
+    /// The checkpoint's config.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// An episode event: its instruction is embedded once (and once per text).
+    pub fn episode(&mut self, e: &EpisodeEvent) -> eyre::Result<Vec<Answer>> {
+        if !self.instructions.contains_key(&e.header.episode) {
+            let emb = match self.embedded.get(&e.instruction) {
+                Some(t) => t.clone(),
+                None => {
+                    let t = self.language.embed(&e.instruction)?.unsqueeze(0)?;
+                    self.embedded.insert(e.instruction.clone(), t.clone());
+                    t
+                }
+            };
+            self.instructions.insert(e.header.episode, emb);
+        }
+        self.run_ready()
+    }
+
+    /// A camera frame: encoded now if it is one of the policy's cameras.
+    pub fn frame(&mut self, f: &CameraFrame) -> eyre::Result<Vec<Answer>> {
+        let Some(view) = self.cameras.iter().position(|c| *c == f.camera) else {
+            return Ok(Vec::new());
+        };
+        let size = self.cfg.image_size;
+        let rgb = resize_rgb8(&f.rgb, f.width, f.height, size as u32)
+            .map_err(|e| eyre::eyre!("camera `{}`: {e}", f.camera))?;
+        let tokens = self
+            .vision
+            .encode(&rgb_tensor(&[rgb], size, &self.device)?)?;
+        let views = self.cameras.len();
+        let p = self.slot(&f.header);
+        if p.frames.is_empty() {
+            p.frames = vec![None; views];
+        }
+        p.frames[view] = Some(tokens);
+        self.run_ready()
+    }
+
+    /// Proprioception of a step.
+    pub fn proprio(&mut self, p: &Proprio) -> eyre::Result<Vec<Answer>> {
+        let mut raw = p.ee_pose.clone();
+        raw.push(p.gripper);
+        if raw.len() != self.cfg.arm_dims + 1 {
+            eyre::bail!(
+                "proprio has {} values; the checkpoint expects {} arm values and the gripper",
+                raw.len(),
+                self.cfg.arm_dims
+            );
+        }
+        let normed = self.norm.proprio(&raw);
+        self.slot(&p.header).proprio = Some(normed);
+        self.run_ready()
+    }
+
+    fn slot(&mut self, h: &Header) -> &mut Pending {
+        while self.pending.len() >= MAX_PENDING {
+            self.pending.pop_first();
+        }
+        let p = self.pending.entry((h.episode, h.step)).or_default();
+        p.stamp_ns = p.stamp_ns.max(h.stamp_ns);
+        p
+    }
+
+    /// Run every complete step, oldest first.
+    fn run_ready(&mut self) -> eyre::Result<Vec<Answer>> {
+        let mut out = Vec::new();
+        loop {
+            let ready = self.pending.iter().find_map(|(k, p)| {
+                let complete = p.proprio.is_some()
+                    && !p.frames.is_empty()
+                    && p.frames.iter().all(Option::is_some)
+                    && self.instructions.contains_key(&k.0);
+                complete.then_some(*k)
+            });
+            let Some(key) = ready else { break };
+            // Steps older than this one can no longer complete in order.
+            let Some(p) = self.pending.remove(&key) else {
+                break;
+            };
+            self.pending.retain(|k, _| *k > key);
+            out.push(self.step(key, p)?);
+        }
+        Ok(out)
+    }
+
+    fn step(&mut self, (episode, step): (i64, i64), p: Pending) -> eyre::Result<Answer> {
+        let views: Vec<Tensor> = p.frames.into_iter().flatten().collect();
+        let vision = Tensor::stack(&views, 1)?;
+        let frame = self.policy.frame_tokens(&vision)?;
+        if self.episode != Some(episode) {
+            self.history.clear();
+            self.episode = Some(episode);
+        }
+        self.history
+            .push_back((step, frame, p.proprio.unwrap_or_default()));
+        while self.history.len() > self.cfg.history {
+            self.history.pop_front();
+        }
+        let t = self.cfg.history;
+        let missing = t - self.history.len();
+        let window: Vec<&(i64, Tensor, Vec<f32>)> = std::iter::repeat_n(&self.history[0], missing)
+            .chain(self.history.iter())
+            .collect();
+        let frames: Vec<Tensor> = window.iter().map(|w| w.1.clone()).collect();
+        let proprio: Vec<f32> = window.iter().flat_map(|w| w.2.iter().copied()).collect();
+        let lang = self.instructions[&episode].clone();
+        let x = PolicyInput {
+            language: lang,
+            vision: Tensor::zeros((1, 1), candle_core::DType::F32, &self.device)?,
+            proprio: Tensor::from_vec(proprio, (1, t, self.cfg.arm_dims + 1), &self.device)?,
+            start_px: self.start_px.clone(),
+        };
+        let out = self.policy.forward_frames(&frames, &x, false, None)?;
+        let act = out.action.ok_or_else(|| {
+            eyre::eyre!("the checkpoint is a pretraining model: it has no action head")
+        })?;
+        let arm = act.arm.squeeze(0)?.to_vec2::<f32>()?;
+        let logits = act.gripper_logits.squeeze(0)?.to_vec1::<f32>()?;
+        let values: Vec<f32> = arm
+            .iter()
+            .zip(&logits)
+            .flat_map(|(a, g)| self.norm.action(a, *g))
+            .collect();
+        let header = Header {
+            stamp_ns: p.stamp_ns,
+            episode,
+            step,
+        };
+        let width = self.cfg.arm_dims + 1;
+        Ok(Answer {
+            action: ActionChunk {
+                header: header.clone(),
+                arm_dims: self.cfg.arm_dims,
+                values: values[..width].to_vec(),
+            },
+            chunk: ActionChunk {
+                header,
+                arm_dims: self.cfg.arm_dims,
+                values,
+            },
+        })
+    }
+}
