@@ -1,12 +1,21 @@
-//! `foresight bench model`: one policy step on this CPU, side by side with and
-//! without the auxiliary heads, for a config preset (random weights: the cost does
-//! not depend on their values). For `paper` the two MAE ViT-B/16 frames of a new
-//! step are timed too, since each frame is encoded once.
+//! `foresight bench model`: one policy step on this CPU, measured side by side in
+//! one run for a config preset (random weights: the cost does not depend on their
+//! values):
+//! - the step as the policy node runs it (the new frame's resampler, then the
+//!   window over cached frame tokens), against the full pass that resamples all
+//!   T frames every step, with the aux heads off and on;
+//! - the frozen encoder on a step's new frames (EfficientNet-Lite0 from `models/`,
+//!   or the MAE ViT-B/16);
+//! - FLOPs per step and the fraction of this CPU's matmul rate (candle's gemm on a
+//!   1024³ product, timed in the same run) that the step reaches.
 
+use std::path::Path;
 use std::time::Instant;
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
+use foresight_model::efficientnet::{self, EfficientNetLite0};
+use foresight_model::flops::step_flops;
 use foresight_model::vit::{Vit, VitConfig};
 use foresight_model::{Config, Policy, PolicyInput, VisionEncoder};
 
@@ -16,8 +25,12 @@ fn quantiles(mut ms: Vec<f64>) -> (f64, f64) {
     (q(0.5), q(0.99))
 }
 
-fn time(iters: usize, mut f: impl FnMut() -> candle_core::Result<()>) -> eyre::Result<(f64, f64)> {
-    f()?; // warm-up
+/// p50 and p99 in ms of `iters` calls after one warm-up.
+pub fn time(
+    iters: usize,
+    mut f: impl FnMut() -> candle_core::Result<()>,
+) -> eyre::Result<(f64, f64)> {
+    f()?;
     let mut ms = Vec::with_capacity(iters);
     for _ in 0..iters {
         let t = Instant::now();
@@ -27,7 +40,47 @@ fn time(iters: usize, mut f: impl FnMut() -> candle_core::Result<()>) -> eyre::R
     Ok(quantiles(ms))
 }
 
-pub fn run(preset: &str, iters: usize) -> eyre::Result<()> {
+/// Random policy inputs of batch 1 for `patches` encoder patches per view.
+pub fn random_input(
+    cfg: &Config,
+    patches: usize,
+    dev: &Device,
+) -> candle_core::Result<PolicyInput> {
+    Ok(PolicyInput {
+        language: Tensor::randn(0f32, 1.0, (1, cfg.language.width()), dev)?,
+        vision: Tensor::randn(
+            0f32,
+            1.0,
+            (1, cfg.history, cfg.views, 1 + patches, cfg.vision.width()),
+            dev,
+        )?,
+        proprio: Tensor::randn(0f32, 1.0, (1, cfg.history, cfg.arm_dims + 1), dev)?,
+        start_px: Tensor::rand(0f32, cfg.image_size as f32, (1, cfg.flow_points, 2), dev)?,
+    })
+}
+
+/// Encoder patches per view for a config.
+pub fn patches(cfg: &Config) -> usize {
+    match cfg.vision {
+        VisionEncoder::MaeVitB16 => VitConfig::mae_vit_b16().patches(),
+        VisionEncoder::EfficientNetLite0 => efficientnet::tokens(cfg.image_size) - 1,
+    }
+}
+
+/// GFLOP/s of candle's f32 gemm on a 1024³ product (the best of 5).
+fn gemm_rate(dev: &Device) -> eyre::Result<f64> {
+    let a = Tensor::randn(0f32, 1.0, (1024, 1024), dev)?;
+    let b = Tensor::randn(0f32, 1.0, (1024, 1024), dev)?;
+    let mut best = f64::INFINITY;
+    for _ in 0..6 {
+        let t = Instant::now();
+        a.matmul(&b)?.sum_all()?.to_scalar::<f32>()?;
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    Ok(2.0 * 1024f64.powi(3) / best / 1e9)
+}
+
+pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> eyre::Result<()> {
     let cfg = Config::preset(preset)?;
     let dev = Device::Cpu;
     let varmap = VarMap::new();
@@ -37,58 +90,119 @@ pub fn run(preset: &str, iters: usize) -> eyre::Result<()> {
         .iter()
         .map(|v| v.as_tensor().elem_count())
         .sum();
-    // Vision tokens as the encoder gives them: CLS + patches per view and step.
-    let patches = match cfg.vision {
-        VisionEncoder::MaeVitB16 => VitConfig::mae_vit_b16().patches(),
-        VisionEncoder::EfficientNetLite0 => (cfg.image_size / 32).pow(2),
-    };
-    let x = PolicyInput {
-        language: Tensor::randn(0f32, 1.0, (1, cfg.language.width()), &dev)?,
-        vision: Tensor::randn(
-            0f32,
-            1.0,
-            (1, cfg.history, cfg.views, 1 + patches, cfg.vision.width()),
-            &dev,
-        )?,
-        proprio: Tensor::randn(0f32, 1.0, (1, cfg.history, cfg.arm_dims + 1), &dev)?,
-        start_px: Tensor::rand(
-            0f32,
-            cfg.image_size as f32,
-            (1, (cfg.image_size / 8).pow(2), 2),
-            &dev,
-        )?,
-    };
+    let p = patches(&cfg);
+    let x = random_input(&cfg, p, &dev)?;
+    let layout = foresight_model::TokenLayout::new(&cfg);
     println!(
         "foresight bench model --config {preset}: {params} trainable parameters, {} backbone tokens, {iters} steps, {} threads",
-        cfg.history * policy_tokens_per_step(&cfg),
+        cfg.history * layout.per_step.len(),
         candle_core::utils::get_num_threads()
     );
-    let (p50_off, p99_off) = time(iters, || policy.forward(&x, false, None).map(|_| ()))?;
-    let (p50_on, p99_on) = time(iters, || policy.forward(&x, true, None).map(|_| ()))?;
-    println!("  policy step, aux heads off: p50 {p50_off:8.2} ms  p99 {p99_off:8.2} ms");
-    println!("  policy step, aux heads on:  p50 {p50_on:8.2} ms  p99 {p99_on:8.2} ms");
+    // The node's cache: every frame's tokens made once; a step adds one frame.
+    let frames: Vec<Tensor> = (0..cfg.history)
+        .map(|t| policy.frame_tokens(&x.vision.narrow(1, t, 1)?.squeeze(1)?))
+        .collect::<candle_core::Result<_>>()?;
+    let newest = x.vision.narrow(1, cfg.history - 1, 1)?.squeeze(1)?;
+    let cached = |aux: bool| {
+        let new = policy.frame_tokens(&newest)?;
+        let mut window = frames[1..].to_vec();
+        window.push(new);
+        policy.forward_frames(&window, &x, aux, None).map(|_| ())
+    };
+    let (full50, full99) = time(iters, || policy.forward(&x, false, None).map(|_| ()))?;
+    let (off50, off99) = time(iters, || cached(false))?;
+    let (on50, on99) = time(iters, || cached(true))?;
+    println!("  step, all T frames resampled, aux off: p50 {full50:8.2} ms  p99 {full99:8.2} ms");
     println!(
-        "  aux heads cost: {:+.2} ms p50 ({:.2}x)",
-        p50_on - p50_off,
-        p50_on / p50_off
+        "  step as the node runs it, aux off:     p50 {off50:8.2} ms  p99 {off99:8.2} ms  ({:.2}x faster)",
+        full50 / off50
     );
-    if cfg.vision == VisionEncoder::MaeVitB16 {
-        let vit_map = VarMap::new();
-        let vit = Vit::new(
-            VitConfig::mae_vit_b16(),
-            VarBuilder::from_varmap(&vit_map, DType::F32, &dev),
-        )?;
-        let frames = Tensor::randn(0f32, 1.0, (cfg.views, 3, 224, 224), &dev)?;
-        let (p50, p99) = time(iters.min(10), || vit.forward(&frames).map(|_| ()))?;
+    println!(
+        "  step as the node runs it, aux on:      p50 {on50:8.2} ms  p99 {on99:8.2} ms  (aux costs {:+.2} ms)",
+        on50 - off50
+    );
+    if let Some(python) = torch {
+        let new = policy.frame_tokens(&newest)?;
+        let mut window = frames[1..].to_vec();
+        window.push(new);
+        let act = policy
+            .forward_frames(&window, &x, false, None)?
+            .action
+            .ok_or_else(|| eyre::eyre!("no action head"))?;
+        let inputs = crate::bench_torch::StepInputs {
+            language: &x.language,
+            newest: &newest,
+            cached: &frames[1..],
+            proprio: &x.proprio,
+            start_px: &x.start_px,
+            arm: &act.arm,
+            gripper: &act.gripper_logits,
+        };
+        let t = crate::bench_torch::run(python, &cfg, &varmap, &inputs, iters)?;
         println!(
-            "  MAE ViT-B/16, the {} new frames of a step: p50 {p50:8.2} ms  p99 {p99:8.2} ms",
-            cfg.views
+            "  PyTorch {} ({} threads), same step, weights and inputs: p50 {:8.2} ms  p99 {:8.2} ms  (max |Δ action| {:.1e})",
+            t.torch, t.threads, t.p50_ms, t.p99_ms, t.max_abs_diff
+        );
+        if t.max_abs_diff > 1e-3 {
+            eyre::bail!(
+                "the PyTorch reference disagrees with candle by {}: not the same model",
+                t.max_abs_diff
+            );
+        }
+        println!(
+            "  ours / PyTorch, p50: {:.2} (below 1.0: candle is faster)",
+            off50 / t.p50_ms
+        );
+    } else {
+        println!(
+            "  (no PyTorch reference: pass --torch PYTHON; scripts/setup-bench.sh makes .venv-bench)"
         );
     }
-    println!("  (no PyTorch reference yet: issue 3)");
+    let (enc50, enc99, enc_flops) = match cfg.vision {
+        VisionEncoder::MaeVitB16 => {
+            let vit_map = VarMap::new();
+            let vit = Vit::new(
+                VitConfig::mae_vit_b16(),
+                VarBuilder::from_varmap(&vit_map, DType::F32, &dev),
+            )?;
+            let imgs = Tensor::randn(0f32, 1.0, (cfg.views, 3, 224, 224), &dev)?;
+            let (a, b) = time(iters.min(10), || vit.forward(&imgs).map(|_| ()))?;
+            (a, b, cfg.views as u64 * VitConfig::mae_vit_b16().flops())
+        }
+        VisionEncoder::EfficientNetLite0 => {
+            let net =
+                EfficientNetLite0::load(&models.join("efficientnet-lite0.safetensors"), &dev)?;
+            let s = cfg.image_size;
+            let imgs = Tensor::randn(0f32, 1.0, (cfg.views, 3, s, s), &dev)?;
+            let (a, b) = time(iters, || net.forward(&imgs).map(|_| ()))?;
+            (a, b, cfg.views as u64 * 2 * efficientnet::macs(s))
+        }
+    };
+    println!(
+        "  encoder, the {} new frames of a step:  p50 {enc50:8.2} ms  p99 {enc99:8.2} ms",
+        cfg.views
+    );
+    let step_ms = enc50 + off50;
+    println!(
+        "  whole step (encoder + policy), p50: {step_ms:.2} ms = {:.1} steps/s",
+        1e3 / step_ms
+    );
+    let f = step_flops(&cfg, p);
+    let peak = gemm_rate(&dev)?;
+    let rate = |flops: u64, ms: f64| flops as f64 / (ms * 1e-3) / 1e9;
+    println!(
+        "  FLOPs per step: policy {:.3} G (frame {:.3} + window {:.3}), encoder {:.3} G",
+        f.total() as f64 / 1e9,
+        f.frame as f64 / 1e9,
+        f.window as f64 / 1e9,
+        enc_flops as f64 / 1e9
+    );
+    println!(
+        "  candle gemm 1024³ on this CPU: {peak:.1} GFLOP/s; policy step {:.1} GFLOP/s ({:.0} % of it), encoder {:.1} GFLOP/s ({:.0} %)",
+        rate(f.total(), off50),
+        100.0 * rate(f.total(), off50) / peak,
+        rate(enc_flops, enc50),
+        100.0 * rate(enc_flops, enc50) / peak
+    );
     Ok(())
-}
-
-fn policy_tokens_per_step(cfg: &Config) -> usize {
-    foresight_model::TokenLayout::new(cfg).per_step.len()
 }

@@ -12,6 +12,7 @@
 
 mod bench;
 mod bench_model;
+mod bench_torch;
 mod compare;
 mod inspect;
 mod train;
@@ -84,6 +85,13 @@ enum BenchCommand {
         /// Timed steps.
         #[arg(long, default_value_t = 20)]
         steps: usize,
+        /// Folder of the frozen encoders' weights.
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+        /// Python with torch for the PyTorch reference (default: .venv-bench/bin/python
+        /// when it exists).
+        #[arg(long)]
+        torch: Option<PathBuf>,
     },
 }
 
@@ -102,8 +110,18 @@ fn main() -> ExitCode {
                 },
         } => bench::graph(&resolutions, episodes).map(|()| ExitCode::SUCCESS),
         Command::Bench {
-            which: BenchCommand::Model { config, steps },
-        } => bench_model::run(&config, steps).map(|()| ExitCode::SUCCESS),
+            which:
+                BenchCommand::Model {
+                    config,
+                    steps,
+                    models,
+                    torch,
+                },
+        } => {
+            let default = PathBuf::from(".venv-bench/bin/python");
+            let torch = torch.or_else(|| default.exists().then_some(default));
+            bench_model::run(&config, steps, &models, torch.as_deref()).map(|()| ExitCode::SUCCESS)
+        }
     };
     match result {
         Ok(code) => code,

@@ -49,12 +49,33 @@ fn some_point_moves(tracks: &[Tracks]) -> bool {
 
 #[test]
 fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
-    common::require_binaries(&["camera", "depth-annotator", "tracker", "recorder", "viewer"]);
+    common::require_binaries(&[
+        "camera",
+        "depth-annotator",
+        "tracker",
+        "recorder",
+        "viewer",
+        "policy",
+    ]);
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("annotated.mcap");
     let rrd = dir.path().join("session.rrd");
+    let report = dir.path().join("policy.json");
     let root = common::root();
     let doc = common::rewrite("dataflow.yml", |id, node| match id {
+        "policy" => {
+            common::replace_arg(
+                node,
+                "recordings/",
+                &format!("{}/recordings/", root.display()),
+            );
+            common::replace_arg(
+                node,
+                "--models models",
+                &format!("--models {}/models", root.display()),
+            );
+            common::replace_arg(node, "out/policy.json", &report.to_string_lossy());
+        }
         "camera" => common::replace_arg(
             node,
             "recordings/",
@@ -110,6 +131,22 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     // The arm moves: some tracked points travel more than a pixel over 6 frames.
     assert!(some_point_moves(&tracks), "no tracked point moved");
     check_rrd(&rrd);
+    // The shipped policy answered every step, and its actions are closer to the
+    // recorded expert's than sending zeros would be.
+    assert_eq!(replayed.topic("policy_action").count(), 177);
+    assert_eq!(replayed.topic("policy_chunk").count(), 177);
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["steps"], 177, "{r}");
+    let (ours, zero) = (
+        r["arm_mae_mean"].as_f64().unwrap(),
+        r["zero_action_mae_mean"].as_f64().unwrap(),
+    );
+    assert!(
+        ours < 0.5 * zero,
+        "offline arm MAE {ours} vs all-zero {zero}"
+    );
+    assert!(log.contains("policy: offline action error"), "{log}");
     // Foxglove channels are there for viewers.
     for topic in [
         "/corner/rgb",

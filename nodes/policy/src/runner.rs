@@ -236,7 +236,7 @@ impl Runner {
         let width = self.cfg.arm_dims + 1;
         Ok(Answer {
             action: ActionChunk {
-                header: header.clone(),
+                header,
                 arm_dims: self.cfg.arm_dims,
                 values: values[..width].to_vec(),
             },
@@ -246,5 +246,80 @@ impl Runner {
                 values,
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foresight_dataset::episodes;
+    use foresight_msgs::EpisodeEventKind;
+    use foresight_recording::Session;
+
+    fn root() -> std::path::PathBuf {
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+    }
+
+    fn runner() -> Runner {
+        let cams = vec!["corner".to_string(), "gripperPOV".to_string()];
+        Runner::load(
+            &root().join("recordings/policy-small"),
+            &root().join("models"),
+            cams,
+        )
+        .expect("shipped checkpoint and models/ (scripts/setup.sh)")
+    }
+
+    #[test]
+    fn inputs_in_any_order_give_the_same_actions_and_bad_frames_are_errors() {
+        let session = Session::open(root().join("recordings/pick-place-v3.mcap")).unwrap();
+        let ep = episodes(&session).unwrap().remove(0);
+        let steps = &ep.steps[..12];
+        let event = EpisodeEvent {
+            header: Header {
+                stamp_ns: 0,
+                episode: ep.index,
+                step: 0,
+            },
+            kind: EpisodeEventKind::Start,
+            task: ep.task.clone(),
+            instruction: ep.instruction.clone(),
+            success: None,
+        };
+        // In order: instruction first, each step's frames then proprio.
+        let mut a = runner();
+        let mut in_order = a.episode(&event).unwrap();
+        for s in steps {
+            for f in s.frames.values() {
+                in_order.extend(a.frame(f).unwrap());
+            }
+            in_order.extend(a.proprio(&s.proprio).unwrap());
+        }
+        // Proprio first, frames backwards per step, the instruction last.
+        let mut b = runner();
+        let mut shuffled = Vec::new();
+        for s in steps {
+            shuffled.extend(b.proprio(&s.proprio).unwrap());
+        }
+        for s in steps {
+            for f in s.frames.values().rev() {
+                shuffled.extend(b.frame(f).unwrap());
+            }
+        }
+        assert!(shuffled.is_empty(), "no action before the instruction");
+        shuffled.extend(b.episode(&event).unwrap());
+        assert_eq!(in_order.len(), steps.len());
+        assert_eq!(shuffled.len(), steps.len());
+        for (x, y) in in_order.iter().zip(&shuffled) {
+            assert_eq!(x.chunk.header, y.chunk.header);
+            assert_eq!(x.chunk.values, y.chunk.values);
+            assert_eq!(x.chunk.steps(), 5);
+            assert_eq!(x.action.values, x.chunk.values[..4].to_vec());
+        }
+        // A frame whose buffer does not match its size is an error naming the camera.
+        let mut bad = steps[0].frames["corner"].clone();
+        bad.rgb = bad.rgb.slice(0, 100);
+        let err = a.frame(&bad).unwrap_err().to_string();
+        assert!(err.contains("corner") && err.contains("rgb"), "{err}");
     }
 }

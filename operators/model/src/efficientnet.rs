@@ -79,12 +79,11 @@ impl FoldedConv {
             w2.broadcast_matmul(&xs.reshape((b, c, h * w))?)?
                 .reshape((b, out, h, w))?
         } else {
-            let padded = same_pad(xs, self.kernel, self.stride)?;
             if self.depthwise {
-                depthwise(&padded, &self.weight, self.stride)?
-            } else {
-                padded.conv2d(&self.weight, 0, self.stride, 1, 1)?
+                // Bias and ReLU6 included.
+                return depthwise_bias_relu6(xs, &self.weight, &self.bias, self.stride);
             }
+            same_pad(xs, self.kernel, self.stride)?.conv2d(&self.weight, 0, self.stride, 1, 1)?
         };
         ys.broadcast_add(&self.bias.reshape((1, out, 1, 1))?)
     }
@@ -101,34 +100,80 @@ fn same_pad(xs: &Tensor, k: usize, s: usize) -> Result<Tensor> {
     Ok(xs)
 }
 
-/// Depthwise convolution of a padded input, by hand: candle runs a grouped
-/// convolution as one convolution per group (1152 of them in Lite0's last stages),
-/// which is far slower than this direct loop. Inference only (no backward).
-fn depthwise(xs: &Tensor, weight: &Tensor, stride: usize) -> Result<Tensor> {
+/// A contiguous f32 CPU tensor's values, without copying.
+fn values(xs: &Tensor, f: impl FnOnce(&[f32]) -> Result<Tensor>) -> Result<Tensor> {
+    let xs = xs.contiguous()?;
+    let (storage, layout) = xs.storage_and_layout();
+    match &*storage {
+        candle_core::Storage::Cpu(cpu) => {
+            let all = cpu.as_slice::<f32>()?;
+            f(&all[layout.start_offset()..layout.start_offset() + xs.elem_count()])
+        }
+        _ => candle_core::bail!("efficientnet-lite0: the depthwise kernel runs on the CPU only"),
+    }
+}
+
+/// Depthwise convolution with TensorFlow SAME padding, plus the folded bias and
+/// ReLU6, in one pass by hand: candle runs a grouped convolution as one
+/// convolution per group (up to 1152 here) and would pad, add and clamp in three
+/// more copies. Planes are split over the available cores. Inference only.
+fn depthwise_bias_relu6(
+    xs: &Tensor,
+    weight: &Tensor,
+    bias: &Tensor,
+    stride: usize,
+) -> Result<Tensor> {
     let (b, c, h, w) = xs.dims4()?;
     let k = weight.dim(3)?;
-    let (oh, ow) = ((h - k) / stride + 1, (w - k) / stride + 1);
-    let x = xs.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+    let (oh, ow) = (h.div_ceil(stride), w.div_ceil(stride));
+    let pad = |n: usize, o: usize| ((o - 1) * stride + k).saturating_sub(n) / 2;
+    let (pt, pl) = (pad(h, oh), pad(w, ow));
     let wt = weight.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-    let mut out = vec![0f32; b * c * oh * ow];
-    for (plane, o) in out.chunks_mut(oh * ow).enumerate() {
-        let ch = plane % c;
-        let xp = &x[plane * h * w..(plane + 1) * h * w];
-        let kw = &wt[ch * k * k..(ch + 1) * k * k];
-        for ky in 0..k {
-            for kx in 0..k {
-                let wv = kw[ky * k + kx];
-                for oy in 0..oh {
-                    let row = &xp[(oy * stride + ky) * w + kx..];
-                    let orow = &mut o[oy * ow..(oy + 1) * ow];
-                    for (ox, ov) in orow.iter_mut().enumerate() {
-                        *ov += wv * row[ox * stride];
+    let bias = bias.to_vec1::<f32>()?;
+    values(xs, |x| {
+        let mut out = vec![0f32; b * c * oh * ow];
+        let plane = |idx: usize, o: &mut [f32]| {
+            let ch = idx % c;
+            let xp = &x[idx * h * w..(idx + 1) * h * w];
+            let kw = &wt[ch * k * k..(ch + 1) * k * k];
+            o.fill(bias[ch]);
+            for ky in 0..k {
+                for kx in 0..k {
+                    let wv = kw[ky * k + kx];
+                    // Output columns whose input column ox·s + kx − pl is inside.
+                    let lo = pl.saturating_sub(kx).div_ceil(stride);
+                    let hi = ((w + pl).saturating_sub(kx + 1) / stride + 1).min(ow);
+                    for oy in 0..oh {
+                        let iy = (oy * stride + ky) as isize - pt as isize;
+                        if iy < 0 || iy >= h as isize {
+                            continue;
+                        }
+                        let row = &xp[iy as usize * w..(iy as usize + 1) * w];
+                        let orow = &mut o[oy * ow..(oy + 1) * ow];
+                        for ox in lo..hi {
+                            orow[ox] += wv * row[ox * stride + kx - pl];
+                        }
                     }
                 }
             }
-        }
-    }
-    Tensor::from_vec(out, (b, c, oh, ow), xs.device())
+            for v in o.iter_mut() {
+                *v = v.clamp(0.0, 6.0);
+            }
+        };
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let per = (b * c).div_ceil(threads).max(1);
+        std::thread::scope(|s| {
+            for (t, chunk) in out.chunks_mut(per * oh * ow).enumerate() {
+                let plane = &plane;
+                s.spawn(move || {
+                    for (i, o) in chunk.chunks_mut(oh * ow).enumerate() {
+                        plane(t * per + i, o);
+                    }
+                });
+            }
+        });
+        Tensor::from_vec(out, (b, c, oh, ow), xs.device())
+    })
 }
 
 #[derive(Debug, Clone)]
@@ -145,7 +190,8 @@ impl MbConv {
         if let Some(e) = &self.expand {
             ys = relu6(&e.forward(&ys)?)?;
         }
-        ys = relu6(&self.depthwise.forward(&ys)?)?;
+        // The depthwise convolution applies its ReLU6 itself.
+        ys = self.depthwise.forward(&ys)?;
         ys = self.project.forward(&ys)?;
         if self.skip { ys + xs } else { Ok(ys) }
     }
@@ -240,6 +286,27 @@ impl EfficientNetLite0 {
     }
 }
 
+/// Multiply-accumulates of one `side × side` image through the stem and blocks
+/// (counted layer by layer from [`STAGES`], SAME padding).
+pub fn macs(side: usize) -> u64 {
+    let mut hw = side.div_ceil(2);
+    let mut total = (hw * hw * 32 * 3 * 9) as u64;
+    let mut inp = 32;
+    for (repeats, k, stride, expand, out) in STAGES {
+        for r in 0..repeats {
+            let s = if r == 0 { stride } else { 1 };
+            let mid = inp * expand;
+            if expand != 1 {
+                total += (hw * hw * inp * mid) as u64;
+            }
+            hw = hw.div_ceil(s);
+            total += (hw * hw * mid * k * k) as u64 + (hw * hw * mid * out) as u64;
+            inp = out;
+        }
+    }
+    total
+}
+
 /// Tokens per image of side `image_size`: the average plus the cells.
 pub fn tokens(image_size: usize) -> usize {
     1 + image_size.div_ceil(STRIDE).pow(2)
@@ -254,25 +321,24 @@ mod tests {
     }
 
     #[test]
-    fn the_hand_written_depthwise_matches_candles_grouped_convolution() {
-        for (k, s) in [(3, 1), (3, 2), (5, 2), (5, 1)] {
-            let x = randn(&[2, 6, 13, 11]);
+    fn the_fused_depthwise_matches_candles_padded_grouped_convolution() {
+        for (k, s, n) in [(3, 1, 13), (3, 2, 13), (5, 2, 12), (5, 1, 11), (3, 2, 3)] {
+            let x = randn(&[2, 6, n, n + 1]);
             let w = randn(&[6, 1, k, k]);
-            let ours = depthwise(&x, &w, s).unwrap();
-            let reference = x.conv2d(&w, 0, s, 1, 6).unwrap();
-            assert_eq!(ours.dims(), reference.dims());
+            let bias = randn(&[6]);
+            let ours = depthwise_bias_relu6(&x, &w, &bias, s).unwrap();
+            let reference = same_pad(&x, k, s)
+                .unwrap()
+                .conv2d(&w, 0, s, 1, 6)
+                .unwrap()
+                .broadcast_add(&bias.reshape((1, 6, 1, 1)).unwrap())
+                .unwrap()
+                .clamp(0f32, 6f32)
+                .unwrap();
+            assert_eq!(ours.dims(), reference.dims(), "k={k} s={s} n={n}");
+            assert_eq!(ours.dims()[2], n.div_ceil(s));
             let diff = crate::testing::max_abs_diff(&ours, &reference);
-            assert!(diff < 1e-4, "k={k} s={s}: {diff}");
-        }
-    }
-
-    #[test]
-    fn same_padding_gives_ceil_of_side_over_stride() {
-        for n in [95, 96, 97, 128] {
-            let x = randn(&[1, 2, n, n]);
-            let w = randn(&[2, 1, 3, 3]);
-            let y = depthwise(&same_pad(&x, 3, 2).unwrap(), &w, 2).unwrap();
-            assert_eq!(y.dims(), &[1, 2, n.div_ceil(2), n.div_ceil(2)], "n={n}");
+            assert!(diff < 1e-4, "k={k} s={s} n={n}: {diff}");
         }
     }
 

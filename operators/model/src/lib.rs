@@ -26,6 +26,7 @@ mod config;
 pub mod decoder;
 pub mod efficientnet;
 mod embed;
+pub mod flops;
 pub mod language;
 mod layout;
 pub mod loss;

@@ -44,6 +44,18 @@ impl VitConfig {
         }
     }
 
+    /// Matrix-multiply FLOPs of one image (patch embedding, every block's linear
+    /// layers and attention; norms and activations are under 1 % and left out).
+    pub fn flops(&self) -> u64 {
+        let n = (self.patches() + 1) as u64;
+        let w = self.width as u64;
+        let patch_in = (3 * self.patch_size * self.patch_size) as u64;
+        let embed = 2 * self.patches() as u64 * patch_in * w;
+        let linear = 2 * n * (4 * w * w + 2 * w * self.mlp as u64);
+        let attention = 2 * 2 * n * n * w;
+        embed + self.depth as u64 * (linear + attention)
+    }
+
     /// Patches per image.
     pub fn patches(&self) -> usize {
         (self.image_size / self.patch_size).pow(2)
