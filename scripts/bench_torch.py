@@ -4,8 +4,9 @@ Written only for the benchmark: the same architecture as the candle model
 (operators/model), on the same weights and inputs, which the Rust bench writes to
 a folder (model.safetensors, inputs.safetensors, meta.json). The step is the one
 the policy node runs: the new frame's CLS projection and perceiver resampler,
-then the backbone over the window of cached frame tokens and the CVAE action
-decoder with z = 0 (aux heads off). Attention uses torch's fused
+then the backbone over the window of cached frame tokens (the input tokens and
+the last step's flow and action queries, as candle runs it with the aux heads
+off) and the CVAE action decoder with z = 0. Attention uses torch's fused
 scaled_dot_product_attention. Prints one JSON line: p50/p99 in ms and the largest
 difference from candle's action output.
 
@@ -96,7 +97,6 @@ class Reference:
         b = lang.shape[0]
         arm = m["arm_dims"]
         flow_q = w["queries.flow"] + self.lin(x["start_px"] / m["image_size"], "queries.start_coords").mean(1, keepdim=True)
-        future_q = w["queries.future"].unsqueeze(0).expand(b, -1, -1)
         action_q = w["queries.action"].unsqueeze(0).expand(b, -1, -1)
         pieces = []
         for t, frame in enumerate(frames):
@@ -104,7 +104,10 @@ class Reference:
             open_ = (p[:, arm:] > 0.5).float()
             e = self.lin(p[:, :arm], "proprio.arm") + self.lin(torch.cat([1 - open_, open_], -1), "proprio.gripper")
             prop = self.lin(F.gelu(e, approximate="tanh"), "proprio.mix").unsqueeze(1)
-            pieces += [lang, frame, prop, flow_q, future_q, action_q]
+            pieces += [lang, frame, prop]
+        # As candle at inference: only the last step's flow and action queries
+        # (nothing the action depends on attends to the others).
+        pieces += [flow_q, action_q]
         h = torch.cat(pieces, 1)
         pos = w["backbone.wpe.weight"][x["pos_steps"]] * x["pos_on"].unsqueeze(1)
         h = h + pos

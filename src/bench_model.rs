@@ -110,15 +110,24 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
         policy.forward_frames(&window, &x, aux, None).map(|_| ())
     };
     let (full50, full99) = time(iters, || policy.forward(&x, false, None).map(|_| ()))?;
+    let (slow50, slow99) = time(iters, || cached(false))?;
+    // What the node runs: fused layer norm and softmax (no backward needed).
+    foresight_model::nn::fused_kernels(true);
     let (off50, off99) = time(iters, || cached(false))?;
     let (on50, on99) = time(iters, || cached(true))?;
-    println!("  step, all T frames resampled, aux off: p50 {full50:8.2} ms  p99 {full99:8.2} ms");
     println!(
-        "  step as the node runs it, aux off:     p50 {off50:8.2} ms  p99 {off99:8.2} ms  ({:.2}x faster)",
+        "  step, all T frames resampled, aux off:    p50 {full50:8.2} ms  p99 {full99:8.2} ms"
+    );
+    println!(
+        "  + frame tokens cached (one new frame):     p50 {slow50:8.2} ms  p99 {slow99:8.2} ms  ({:.2}x faster)",
+        full50 / slow50
+    );
+    println!(
+        "  + fused kernels: the node's step, aux off: p50 {off50:8.2} ms  p99 {off99:8.2} ms  ({:.2}x faster than the full pass)",
         full50 / off50
     );
     println!(
-        "  step as the node runs it, aux on:      p50 {on50:8.2} ms  p99 {on99:8.2} ms  (aux costs {:+.2} ms)",
+        "  the node's step, aux on:                   p50 {on50:8.2} ms  p99 {on99:8.2} ms  (aux costs {:+.2} ms)",
         on50 - off50
     );
     if let Some(python) = torch {

@@ -45,11 +45,28 @@ pub fn run(
 ) -> Result<TorchTiming> {
     let dir = tempfile::tempdir()?;
     varmap.save(dir.path().join("model.safetensors"))?;
+    // The node's inference sequence: every input token, then the last step's flow
+    // and action queries (what `Policy::forward` runs with the aux heads off).
     let layout = TokenLayout::new(cfg);
-    let n = layout.len();
+    let last = layout.steps - 1;
+    let keep: Vec<usize> = (0..layout.len())
+        .filter(|&i| {
+            let (t, kind) = layout.token(i);
+            kind.is_input()
+                || (t == last && matches!(kind, TokenKind::FlowQuery | TokenKind::ActionQuery))
+        })
+        .collect();
+    let n = keep.len();
+    let full = attention_mask(&layout);
+    let mask: Vec<bool> = keep
+        .iter()
+        .flat_map(|&i| keep.iter().map(move |&j| (i, j)))
+        .map(|(i, j)| full[i * layout.len() + j])
+        .collect();
     let dev = Device::Cpu;
-    let (steps, on): (Vec<u32>, Vec<f32>) = (0..n)
-        .map(|i| {
+    let (steps, on): (Vec<u32>, Vec<f32>) = keep
+        .iter()
+        .map(|&i| {
             let (t, kind) = layout.token(i);
             if kind.is_input() {
                 (t as u32, 1.0)
@@ -58,10 +75,6 @@ pub fn run(
             }
         })
         .unzip();
-    let action_index = layout
-        .indices(layout.steps - 1, TokenKind::ActionQuery)
-        .next()
-        .ok_or_else(|| eyre::eyre!("the config has no action query"))?;
     let mut inputs: HashMap<String, Tensor> = HashMap::new();
     inputs.insert("language".into(), x.language.clone());
     inputs.insert("newest".into(), x.newest.clone());
@@ -70,10 +83,7 @@ pub fn run(
     }
     inputs.insert("proprio".into(), x.proprio.clone());
     inputs.insert("start_px".into(), x.start_px.clone());
-    inputs.insert(
-        "mask_bias".into(),
-        mask_bias(&attention_mask(&layout), n, &dev)?,
-    );
+    inputs.insert("mask_bias".into(), mask_bias(&mask, n, &dev)?);
     inputs.insert("pos_steps".into(), Tensor::from_vec(steps, n, &dev)?);
     inputs.insert("pos_on".into(), Tensor::from_vec(on, n, &dev)?);
     inputs.insert("candle_arm".into(), x.arm.clone());
@@ -85,7 +95,7 @@ pub fn run(
         "resampler_depth": cfg.resampler.depth, "resampler_heads": cfg.resampler.heads,
         "resampler_head_dim": cfg.resampler.head_dim, "latent": cfg.cvae.latent,
         "cvae_blocks": cfg.cvae.blocks, "cvae_heads": cfg.cvae.heads,
-        "action_chunk": cfg.action_chunk, "action_index": action_index,
+        "action_chunk": cfg.action_chunk, "action_index": n - 1,
         "threads": candle_core::utils::get_num_threads(),
     });
     std::fs::write(dir.path().join("meta.json"), meta.to_string())?;

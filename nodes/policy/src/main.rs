@@ -40,6 +40,8 @@ struct Args {
 
 fn main() -> eyre::Result<()> {
     let args = Args::parse();
+    // Inference only: candle's fused layer norm and softmax.
+    foresight_model::nn::fused_kernels(true);
     let mut runner = Runner::load(&args.checkpoint, &args.models, args.cameras.clone())?;
     let c = runner.config();
     println!(

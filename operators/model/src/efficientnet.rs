@@ -343,6 +343,14 @@ mod tests {
     }
 
     #[test]
+    fn the_mac_count_matches_the_published_lite0_figure() {
+        // EfficientNet-Lite0 at 224²: about 0.39 G multiply-accumulates (without the head).
+        let g = macs(224) as f64 / 1e9;
+        assert!((0.33..0.42).contains(&g), "{g}");
+        assert!(macs(96) < macs(128));
+    }
+
+    #[test]
     fn folding_the_batch_norm_matches_conv_then_batch_norm() {
         let varmap = candle_nn::VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);

@@ -1,6 +1,8 @@
 //! Matrix-multiply FLOPs of one policy step at inference (aux heads off), counted
 //! from the config layer by layer, for the benchmark's fraction of peak. Norms,
-//! activations and softmax are left out (about 1 % here).
+//! activations and softmax are left out (about 1 % here). At inference the
+//! backbone runs the input tokens and the last step's flow and action queries
+//! only (`Backbone::action_subset`).
 
 use crate::{Config, TokenLayout};
 
@@ -9,7 +11,7 @@ use crate::{Config, TokenLayout};
 pub struct StepFlops {
     /// The new frame's per-frame work, all views: projections and the resampler.
     pub frame: u64,
-    /// The window: backbone over T steps of tokens, then the action decoder.
+    /// The window: backbone over the inference tokens, then the action decoder.
     pub window: u64,
 }
 
@@ -53,7 +55,14 @@ pub fn step_flops(cfg: &Config, patches: usize) -> StepFlops {
                 + linear(r, vis, 4 * vis)
                 + linear(r, 4 * vis, vis));
     let frame = cfg.active_views() as u64 * per_view;
-    let n = cfg.history * TokenLayout::new(cfg).per_step.len();
+    let layout = TokenLayout::new(cfg);
+    let inputs = layout.per_step.iter().filter(|k| k.is_input()).count();
+    let queries = if cfg.variant.has_flow() {
+        cfg.flow_queries
+    } else {
+        0
+    } + 1;
+    let n = cfg.history * inputs + queries;
     let backbone = cfg.layers as u64 * block(n, d, cfg.mlp);
     let c = cfg.cvae;
     let dec_tokens = 2 + cfg.action_chunk;
@@ -75,8 +84,9 @@ mod tests {
     fn the_backbone_dominates_the_paper_step_and_counts_scale() {
         let p = Config::paper();
         let f = step_flops(&p, 196);
-        // 520 tokens × 12 layers × (2·(4·384² + 2·384·1536) + 4·520·384) ≈ 21 GFLOPs.
-        let n = 520u64;
+        // 10 steps × 22 inputs + 9 flow + 1 action = 230 tokens, × 12 layers ×
+        // (2·(4·384² + 2·384·1536) + 4·230·384).
+        let n = 230u64;
         let expected = 12 * (2 * n * (4 * 384 * 384 + 2 * 384 * 1536) + 4 * n * n * 384);
         assert!(
             (f.window as f64 / expected as f64 - 1.0).abs() < 0.01,

@@ -5,9 +5,39 @@
 //! fused paths that have no backward pass: gradients silently stop there. These
 //! blocks use `ops::layer_norm_slow` and `ops::softmax`, which differentiate, and
 //! the crate's tests check that every parameter receives a gradient.
+//!
+//! At inference the fused kernels are several times faster: [`fused_kernels`]
+//! turns them on for the calling thread (the policy node and the benchmark do;
+//! training never does, and a thread starts with them off).
+
+use std::cell::Cell;
 
 use candle_core::{D, Module, Result, Tensor};
 use candle_nn::{Linear, VarBuilder, linear, ops};
+
+thread_local! {
+    static FUSED: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Use candle's fused layer norm and softmax on this thread: fast, but with no
+/// backward pass, so only for inference.
+pub fn fused_kernels(on: bool) {
+    FUSED.with(|f| f.set(on));
+}
+
+/// Whether this thread uses the fused kernels.
+pub fn fused_kernels_enabled() -> bool {
+    FUSED.with(Cell::get)
+}
+
+/// Softmax over the last dimension: differentiable, or fused (see [`fused_kernels`]).
+pub fn softmax_last(xs: &Tensor) -> Result<Tensor> {
+    if fused_kernels_enabled() {
+        ops::softmax_last_dim(&xs.contiguous()?)
+    } else {
+        ops::softmax(xs, D::Minus1)
+    }
+}
 
 /// Layer norm over the last dimension (`weight`, `bias`), differentiable.
 #[derive(Debug, Clone)]
@@ -32,7 +62,11 @@ impl LayerNorm {
 
 impl Module for LayerNorm {
     fn forward(&self, xs: &Tensor) -> Result<Tensor> {
-        ops::layer_norm_slow(xs, &self.weight, &self.bias, self.eps)
+        if fused_kernels_enabled() {
+            ops::layer_norm(&xs.contiguous()?, &self.weight, &self.bias, self.eps)
+        } else {
+            ops::layer_norm_slow(xs, &self.weight, &self.bias, self.eps)
+        }
     }
 }
 
@@ -117,7 +151,7 @@ impl Attention {
         if let Some(bias) = bias {
             scores = scores.broadcast_add(bias)?;
         }
-        let weights = ops::softmax(&scores, D::Minus1)?;
+        let weights = softmax_last(&scores)?;
         let out = weights.matmul(&v)?.transpose(1, 2)?.reshape((b, n, dim))?;
         self.c_proj.forward(&out)
     }

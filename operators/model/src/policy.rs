@@ -52,6 +52,9 @@ pub struct Policy {
     image: Option<PatchDecoder>,
     flow: Option<FlowDecoder>,
     action: Option<ActionHead>,
+    /// Attention bias and timesteps of the inference subset (inputs, then the last
+    /// step's flow and action queries).
+    subset: (Tensor, Vec<Option<u32>>),
 }
 
 impl Policy {
@@ -59,11 +62,12 @@ impl Policy {
     pub fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
         cfg.check()
             .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+        let backbone = Backbone::new(cfg, vb.pp("backbone"))?;
         let vis = cfg.vision.width();
         let d = cfg.d_model;
         let v = cfg.variant;
         let needs_depth_decoder = v.has_current_depth() || v.future_has_depth();
-        Ok(Self {
+        Self {
             resamplers: (0..cfg.active_views())
                 .map(|i| {
                     PerceiverResampler::new(vis, &cfg.resampler, vb.pp(format!("resampler.{i}")))
@@ -76,7 +80,6 @@ impl Policy {
                 .then(|| ProprioEmbedding::new(cfg, vb.pp("proprio")))
                 .transpose()?,
             queries: Queries::new(cfg, vb.pp("queries"))?,
-            backbone: Backbone::new(cfg, vb.pp("backbone"))?,
             depth: needs_depth_decoder
                 .then(|| {
                     PatchDecoder::new(d, cfg.image_size, 1, &cfg.decoder, vb.pp("depth_decoder"))
@@ -104,8 +107,20 @@ impl Policy {
             action: (!cfg.pretraining)
                 .then(|| ActionHead::new(cfg, vb.pp("action_head")))
                 .transpose()?,
+            subset: (
+                Tensor::zeros(1, candle_core::DType::F32, vb.device())?,
+                Vec::new(),
+            ),
+            backbone,
             cfg: cfg.clone(),
-        })
+        }
+        .with_subset()
+    }
+
+    fn with_subset(mut self) -> Result<Self> {
+        let keep = self.backbone.action_subset();
+        self.subset = self.backbone.subset_bias(&keep)?;
+        Ok(self)
     }
 
     /// The config it was built with.
@@ -139,7 +154,8 @@ impl Policy {
     }
 
     /// Backbone tokens `[b, n, d]` in layout order, from per-step frame tokens.
-    fn tokens(&self, frames: &[Tensor], x: &PolicyInput) -> Result<Tensor> {
+    /// With `subset`, only the inference subset ([`Backbone::action_subset`]).
+    fn tokens(&self, frames: &[Tensor], x: &PolicyInput, subset: bool) -> Result<Tensor> {
         let c = &self.cfg;
         if frames.len() != c.history {
             candle_core::bail!(
@@ -163,8 +179,13 @@ impl Policy {
                         .unsqueeze(1)?,
                 );
             }
+            if subset && step + 1 < frames.len() {
+                continue;
+            }
             pieces.extend(flow_q.iter().cloned());
-            pieces.extend(future_q.iter().cloned());
+            if !subset {
+                pieces.extend(future_q.iter().cloned());
+            }
             pieces.extend(action_q.iter().cloned());
         }
         Tensor::cat(&pieces, 1)
@@ -209,7 +230,24 @@ impl Policy {
         aux: bool,
         training: Option<(&Tensor, &Tensor)>,
     ) -> Result<PolicyOutput> {
-        let hidden = self.backbone.forward(&self.tokens(frames, x)?)?;
+        if !aux
+            && training.is_none()
+            && let Some(head) = &self.action
+        {
+            // Inference: only the tokens the action depends on (the same result).
+            let (bias, steps) = &self.subset;
+            let hidden =
+                self.backbone
+                    .forward_subset(&self.tokens(frames, x, true)?, bias, steps)?;
+            let last = hidden.dim(1)? - 1;
+            return Ok(PolicyOutput {
+                action: Some(head.forward(&hidden.narrow(1, last, 1)?.squeeze(1)?, None)?),
+                depth: None,
+                future: None,
+                flow: None,
+            });
+        }
+        let hidden = self.backbone.forward(&self.tokens(frames, x, false)?)?;
         let action = match &self.action {
             Some(head) => Some(head.forward(
                 &self.last(&hidden, TokenKind::ActionQuery)?.squeeze(1)?,

@@ -2,7 +2,7 @@
 //! view's patch tokens, giving r tokens per view whatever the patch count.
 
 use candle_core::{D, Module, Result, Tensor};
-use candle_nn::{Linear, VarBuilder, linear_no_bias, ops};
+use candle_nn::{Linear, VarBuilder, linear_no_bias};
 
 use crate::ResamplerConfig;
 use crate::nn::{LayerNorm, Mlp};
@@ -54,7 +54,7 @@ impl ResamplerBlock {
         let k = self.split(&kv.narrow(D::Minus1, 0, inner)?)?;
         let v = self.split(&kv.narrow(D::Minus1, inner, inner)?)?;
         let scores = (q.matmul(&k.t()?)? * (1.0 / (self.head_dim as f64).sqrt()))?;
-        let attn = ops::softmax(&scores, D::Minus1)?.matmul(&v)?;
+        let attn = crate::nn::softmax_last(&scores)?.matmul(&v)?;
         let attn = attn.transpose(1, 2)?.reshape((b, r, inner))?;
         let latents = (latents + self.to_out.forward(&attn)?)?;
         &latents + self.ff.forward(&self.norm_ff.forward(&latents)?)?

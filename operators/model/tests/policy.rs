@@ -84,8 +84,12 @@ fn inference_output_does_not_depend_on_the_aux_heads() {
     let with = p.forward(&x, true, None).unwrap();
     assert!(without.depth.is_none() && without.flow.is_none() && without.future.is_none());
     let (a, b) = (without.action.unwrap(), with.action.unwrap());
+    // Without aux heads the backbone runs only the tokens the action depends on
+    // (a third of the sequence here): the same action up to float rounding.
     let diff: f32 = testing::max_abs_diff(&a.arm, &b.arm);
-    assert_eq!(diff, 0.0);
+    assert!(diff < 1e-5, "{diff}");
+    let grip = testing::max_abs_diff(&a.gripper_logits, &b.gripper_logits);
+    assert!(grip < 1e-5, "{grip}");
 }
 
 #[test]
@@ -117,6 +121,28 @@ fn cached_frame_tokens_give_the_same_action_as_the_full_pass() {
         .unwrap();
     assert!(testing::max_abs_diff(&full.arm, &other.arm) > 0.0);
     assert!(p.forward_frames(&frames[1..], &x, false, None).is_err());
+}
+
+#[test]
+fn fused_inference_kernels_give_the_same_action_on_this_thread_only() {
+    let cfg = tiny(Variant::ThreeD);
+    let (_, p) = build(&cfg);
+    let x = input(&cfg, 2);
+    let slow = p.forward(&x, true, None).unwrap();
+    nn::fused_kernels(true);
+    let fast = p.forward(&x, true, None).unwrap();
+    nn::fused_kernels(false);
+    let (a, b) = (slow.action.unwrap(), fast.action.unwrap());
+    assert!(testing::max_abs_diff(&a.arm, &b.arm) < 1e-4);
+    assert!(testing::max_abs_diff(&slow.flow.unwrap(), &fast.flow.unwrap()) < 1e-4);
+    // Another thread (a training loop, a test) starts with the differentiable ones.
+    nn::fused_kernels(true);
+    assert!(
+        !std::thread::spawn(nn::fused_kernels_enabled)
+            .join()
+            .unwrap()
+    );
+    nn::fused_kernels(false);
 }
 
 #[test]
