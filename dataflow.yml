@@ -39,6 +39,9 @@ nodes:
   - id: policy
     path: target/release/policy
     args: --checkpoint recordings/policy-small --models models --cameras corner,gripperPOV --report out/policy.json
+    env:
+      # The small model runs fastest on one thread (candle's per-op threading costs more than it gains).
+      RAYON_NUM_THREADS: "1"
     inputs:
       frames: {source: depth-annotator/frames, queue_size: 64, queue_policy: backpressure}
       proprio: {source: camera/proprio, queue_size: 64, queue_policy: backpressure}

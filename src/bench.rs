@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use foresight::dataflow::{replace_arg, require_binaries, rewrite, run, set_env};
+use foresight::dataflow::{point_policy, replace_arg, require_binaries, rewrite, run, set_env};
 use foresight_recording::Session;
 
 /// One `timing <node> <label> n= p50_ms= p99_ms= mean_ms=` line.
@@ -113,6 +113,7 @@ pub fn graph(resolutions: &[u32], episodes: usize) -> eyre::Result<()> {
             ),
             "recorder" => replace_arg(node, "out/annotated.mcap", &out.to_string_lossy()),
             "viewer" => replace_arg(node, "out/session.rrd", &rrd.to_string_lossy()),
+            "policy" => point_policy(node, &dir.path().join(format!("policy-{res}.json"))),
             _ => {}
         })?;
         let log = run(&doc, dir.path(), Duration::from_secs(600))?;

@@ -81,6 +81,23 @@ pub fn replace_arg(map: &mut Mapping, from: &str, to: &str) {
     }
 }
 
+/// Point the `policy` node of `dataflow.yml` at the repository's checkpoint and
+/// encoders from any working directory, and its offline-error report at `report`.
+pub fn point_policy(map: &mut Mapping, report: &Path) {
+    let root = root();
+    replace_arg(
+        map,
+        "recordings/",
+        &format!("{}/recordings/", root.display()),
+    );
+    replace_arg(
+        map,
+        "--models models",
+        &format!("--models {}/models", root.display()),
+    );
+    replace_arg(map, "out/policy.json", &report.to_string_lossy());
+}
+
 /// Set an env value of a node.
 pub fn set_env(map: &mut Mapping, key: &str, value: &str) {
     let env = map

@@ -46,6 +46,9 @@ pub struct TrainArgs {
     /// Steps between checkpoints.
     #[arg(long, default_value_t = 100)]
     pub save_every: usize,
+    /// Steps between evaluations of the action error at inference (eval.csv; 0: none).
+    #[arg(long, default_value_t = 50)]
+    pub eval_every: usize,
     /// Random-shift augmentation, pixels (0: off).
     #[arg(long, default_value_t = 4)]
     pub shift_px: i32,
@@ -99,6 +102,7 @@ pub fn run(a: &TrainArgs) -> Result<()> {
         clip: a.clip,
         seed: a.seed,
         save_every: a.save_every,
+        eval_every: a.eval_every,
     };
     let report = train(&cfg, &data, &opts, &a.out, a.resume, &dev)?;
     println!(
@@ -110,6 +114,9 @@ pub fn run(a: &TrainArgs) -> Result<()> {
         report.last.get(3).copied().unwrap_or(f64::NAN),
         report.last.get(4).copied().unwrap_or(f64::NAN),
     );
+    if let Some((step, secs)) = report.tenfold {
+        println!("the action error fell tenfold by step {step}, after {secs:.1} s of training");
+    }
     println!(
         "checkpoint: {0}/model.safetensors, config.yaml, normalization.json; curves: {0}/losses.csv, {0}/losses.png",
         a.out.display()

@@ -63,19 +63,7 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     let report = dir.path().join("policy.json");
     let root = common::root();
     let doc = common::rewrite("dataflow.yml", |id, node| match id {
-        "policy" => {
-            common::replace_arg(
-                node,
-                "recordings/",
-                &format!("{}/recordings/", root.display()),
-            );
-            common::replace_arg(
-                node,
-                "--models models",
-                &format!("--models {}/models", root.display()),
-            );
-            common::replace_arg(node, "out/policy.json", &report.to_string_lossy());
-        }
+        "policy" => common::point_policy(node, &report),
         "camera" => common::replace_arg(
             node,
             "recordings/",

@@ -9,7 +9,14 @@ use foresight_recording::Session;
 
 #[test]
 fn a_recorder_killed_mid_session_leaves_every_complete_chunk_readable() {
-    common::require_binaries(&["camera", "depth-annotator", "tracker", "recorder", "viewer"]);
+    common::require_binaries(&[
+        "camera",
+        "depth-annotator",
+        "tracker",
+        "recorder",
+        "viewer",
+        "policy",
+    ]);
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("killed.mcap");
     let root = common::root();
@@ -33,6 +40,7 @@ fn a_recorder_killed_mid_session_leaves_every_complete_chunk_readable() {
             "out/session.rrd",
             &dir.path().join("s.rrd").to_string_lossy(),
         ),
+        "policy" => common::point_policy(node, &dir.path().join("policy.json")),
         _ => {}
     });
     let yaml = dir.path().join("dataflow.yml");

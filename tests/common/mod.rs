@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-pub use foresight::dataflow::{replace_arg, set_env};
+pub use foresight::dataflow::{point_policy, replace_arg, set_env};
 
 pub fn root() -> PathBuf {
     foresight::dataflow::root()

@@ -1,6 +1,7 @@
 //! The training loop: batches from [`Prepared`], the paper's loss, AdamW with
 //! warm-up and cosine decay, global-norm clipping, a seed, a progress bar with
-//! the losses, per-term curves (`losses.csv`, `losses.png`), and checkpoints
+//! the losses, per-term curves (`losses.csv`, `losses.png`), the action error at
+//! inference every `eval_every` steps (`eval.csv`), and checkpoints
 //! (`model.safetensors`, `config.yaml`, `normalization.json`,
 //! `optimizer.safetensors`, `train_state.json`) that `resume` continues from.
 
@@ -44,6 +45,10 @@ pub struct TrainOptions {
     pub seed: u64,
     /// Steps between checkpoints (and at the end).
     pub save_every: usize,
+    /// Steps between evaluations of the action error at inference on the training
+    /// windows (`eval.csv`); 0: none.
+    #[serde(default)]
+    pub eval_every: usize,
 }
 
 /// The losses of one step, as written to `losses.csv`.
@@ -78,6 +83,9 @@ pub struct TrainReport {
     pub samples_per_s: f64,
     /// The last logged row.
     pub last: Vec<f64>,
+    /// (step, training seconds) at which the evaluated action error first fell to a
+    /// tenth of its value before training (fresh runs with `eval_every`).
+    pub tenfold: Option<(usize, f64)>,
 }
 
 /// Masked MSE of flow predictions.
@@ -99,6 +107,59 @@ fn normal(rng: &mut StdRng, shape: (usize, usize), dev: &Device) -> candle_core:
         })
         .collect();
     Tensor::from_vec(v, shape, dev)
+}
+
+/// Redraw every randomly initialised parameter from the run's seed, as candle
+/// drew it (candle's CPU generator cannot be seeded): a linear layer's weight
+/// N(0, 2/fan_in) and bias U(±1/√fan_in) (candle-nn's defaults), an embedding
+/// N(0, 1), learned queries and latents N(0, 0.02²). Constant parameters (layer
+/// norms) stay as they are.
+fn reseed(varmap: &VarMap, seed: u64, dev: &Device) -> Result<(), TrainError> {
+    let data = varmap
+        .data()
+        .lock()
+        .map_err(|_| TrainError::Data("poisoned var map".into()))?;
+    let mut names: Vec<&String> = data.keys().collect();
+    names.sort();
+    let mut rng = StdRng::seed_from_u64(seed ^ 0x5EED);
+    for name in names {
+        let var = &data[name];
+        let t = var.as_tensor();
+        let flat = t.flatten_all()?;
+        let (lo, hi) = (
+            flat.min(0)?.to_scalar::<f32>()?,
+            flat.max(0)?.to_scalar::<f32>()?,
+        );
+        if lo == hi {
+            continue;
+        }
+        let n = t.elem_count();
+        let sibling = name
+            .strip_suffix(".bias")
+            .and_then(|stem| data.get(&format!("{stem}.weight")))
+            .map(|w| w.as_tensor().dims().to_vec());
+        let fresh = match (t.dims(), sibling) {
+            (_, Some(w)) if w.len() == 2 => {
+                let bound = 1.0 / (w[1] as f32).sqrt();
+                let v: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
+                Tensor::from_vec(v, t.shape(), dev)?
+            }
+            (&[_, fan_in], _) if name.ends_with(".weight") && !name.ends_with("wpe.weight") => {
+                (normal(&mut rng, (1, n), dev)? * (2.0 / fan_in as f64).sqrt())?
+                    .reshape(t.shape())?
+            }
+            _ => {
+                let std = if name.ends_with("wpe.weight") {
+                    1.0
+                } else {
+                    0.02
+                };
+                (normal(&mut rng, (1, n), dev)? * std)?.reshape(t.shape())?
+            }
+        };
+        var.set(&fresh)?;
+    }
+    Ok(())
 }
 
 /// The loss terms of a batch; `sample` uses the CVAE posterior (training).
@@ -205,6 +266,9 @@ pub fn train(
             ..Default::default()
         },
     )?;
+    if !resume {
+        reseed(&varmap, opts.seed, dev)?;
+    }
     let csv_path = out.join("losses.csv");
     let mut rows: Vec<Vec<f64>> = Vec::new();
     if resume {
@@ -240,6 +304,29 @@ pub fn train(
         )));
     }
     let start = opt.step;
+    let eval_path = out.join("eval.csv");
+    let mut eval_seconds = 0.0;
+    let mut initial_error = None;
+    let mut tenfold = None;
+    let evaluate = |step: usize, train_s: f64| -> Result<f64, TrainError> {
+        let (arm, grip) = action_error(&policy, data, dev)?;
+        let fresh = !eval_path.exists();
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&eval_path)
+            .map_err(|e| TrainError::io(&eval_path, e))?;
+        if fresh {
+            writeln!(f, "step,train_seconds,arm_error,gripper_agreement")
+                .map_err(|e| TrainError::io(&eval_path, e))?;
+        }
+        writeln!(f, "{step},{train_s},{arm},{grip}").map_err(|e| TrainError::io(&eval_path, e))?;
+        Ok(arm)
+    };
+    if opts.eval_every > 0 && !resume {
+        let _ = std::fs::remove_file(&eval_path);
+        initial_error = Some(evaluate(0, 0.0)?);
+    }
     let pb = ProgressBar::new(opts.steps as u64);
     pb.set_style(
         ProgressStyle::with_template("train [{bar:30}] {pos}/{len} {elapsed}<{eta} {msg}")
@@ -295,6 +382,21 @@ pub fn train(
         pb.inc(1);
         rows.push(row.clone());
         last = row;
+        if opts.eval_every > 0 && (step + 1) % opts.eval_every == 0 {
+            let t = Instant::now();
+            let train_s = began.elapsed().as_secs_f64() - eval_seconds;
+            let err = evaluate(step + 1, train_s)?;
+            if let (Some(first), None) = (initial_error, tenfold)
+                && err <= first / 10.0
+            {
+                tenfold = Some((step + 1, train_s));
+                pb.println(format!(
+                    "action error {err:.4} is a tenth of the untrained {first:.4} at step {} ({train_s:.1} s of training)",
+                    step + 1
+                ));
+            }
+            eval_seconds += t.elapsed().as_secs_f64();
+        }
         if (step + 1) % opts.save_every.max(1) == 0 || step + 1 == opts.steps {
             csv.flush().map_err(|e| TrainError::io(&csv_path, e))?;
             save_all(
@@ -314,13 +416,14 @@ pub fn train(
         }
     }
     pb.finish();
-    let seconds = began.elapsed().as_secs_f64();
+    let seconds = began.elapsed().as_secs_f64() - eval_seconds;
     let steps = opts.steps.saturating_sub(start);
     Ok(TrainReport {
         steps,
         seconds,
         samples_per_s: (steps * opts.batch_size) as f64 / seconds.max(1e-9),
         last,
+        tenfold,
     })
 }
 

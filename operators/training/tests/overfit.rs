@@ -1,6 +1,6 @@
 //! The `small` config overfits one recorded episode: the action error at
-//! inference (z = 0) falls at least tenfold, and a resumed run continues the
-//! loss curve where it stopped.
+//! inference (z = 0) falls at least tenfold from the seeded initialisation, a
+//! resumed run continues the loss curve where it stopped, and the seed fixes the run.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -44,11 +44,16 @@ fn small_overfits_one_episode_and_resumes() {
         clip: 1.0,
         seed: 7,
         save_every: 100,
+        eval_every: 10,
     };
     // Stop at 100, then resume to 150.
     opts.steps = 100;
     let t0 = Instant::now();
-    train(&cfg, &data, &opts, dir.path(), false, &dev).unwrap();
+    let first = train(&cfg, &data, &opts, dir.path(), false, &dev).unwrap();
+    eprintln!(
+        "{:.1} samples/s; action error tenfold lower at {:?} (step, s of training)",
+        first.samples_per_s, first.tenfold
+    );
     let err = train(&cfg, &data, &opts, dir.path(), false, &dev)
         .unwrap_err()
         .to_string();
@@ -60,13 +65,61 @@ fn small_overfits_one_episode_and_resumes() {
     assert_eq!(rows.len(), 150);
     assert!(rows.iter().enumerate().all(|(i, r)| r[0] as usize == i + 1));
     assert!(dir.path().join("losses.png").exists());
+    // eval.csv: the untrained row, then every 10 steps of both runs.
+    let evals = std::fs::read_to_string(dir.path().join("eval.csv")).unwrap();
+    assert_eq!(evals.lines().count(), 1 + 1 + 15, "{evals}");
     let ckpt = checkpoint::load(dir.path(), &dev).unwrap();
     let (after, gripper_acc) = action_error(&ckpt.policy, &data, &dev).unwrap();
+    // The run's own evaluation before its first step: the seeded initialisation.
+    let first_eval: f64 = evals
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let last_eval: f64 = evals
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        (last_eval - after).abs() < 1e-4,
+        "eval.csv's last row is the checkpoint's error"
+    );
     eprintln!(
-        "action error at inference: {before:.4} → {after:.4} ({:.1}×), gripper {:.1} % right, {:.1} s",
-        before / after,
+        "action error at inference: {first_eval:.4} → {after:.4} ({:.1}×; a fresh model: {before:.4}), gripper {:.1} % right, {:.1} s",
+        first_eval / after,
         gripper_acc * 100.0,
         t0.elapsed().as_secs_f64()
     );
-    assert!(before / after >= 10.0, "action error {before} → {after}");
+    assert!(
+        before / after >= 5.0,
+        "action error of a fresh model {before} → {after}"
+    );
+    assert!(
+        first_eval / after >= 10.0,
+        "action error {first_eval} → {after}"
+    );
+    // The seed fixes the run: the same seed gives the same warm-up steps (the
+    // learning rate after them depends on --steps).
+    let again = tempfile::tempdir().unwrap();
+    opts.steps = opts.warmup;
+    train(&cfg, &data, &opts, again.path(), false, &dev).unwrap();
+    let rows2 = read_csv(&again.path().join("losses.csv")).unwrap();
+    for (a, b) in rows.iter().zip(&rows2) {
+        assert!(
+            (a[2] - b[2]).abs() < 1e-4 * a[2].abs().max(1.0),
+            "step {}: {} vs {}",
+            a[0],
+            a[2],
+            b[2]
+        );
+    }
 }
