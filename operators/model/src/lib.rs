@@ -11,13 +11,17 @@
 //!   learned [`Queries`]; the [`decoder`]s (patch and flow, with MAE's 2-D sin-cos);
 //! - [`ActionHead`]: the CVAE action chunk head (z = 0 at inference);
 //! - [`Policy`]: all of it on encoder features, aux heads on or off;
-//! - [`vit`]: the frozen MAE ViT-B/16 encoder under the public checkpoint's names;
+//! - the frozen encoders: [`vit`] (MAE ViT-B/16 under the public checkpoint's
+//!   names), [`efficientnet`] (EfficientNet-Lite0 from the PyPI package's ImageNet
+//!   weights), [`language`] (all-MiniLM-L6-v2 from its PyPI package, CLIP ViT-B/32
+//!   text under the public names);
+//! - [`processor`]: resizing, the encoders by config, proprio/action normalisation;
+//! - [`flops`]: FLOPs of an inference step, for the benchmark;
 //! - [`checkpoint`]: weights, config and normalisation stats in one folder;
 //! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
 //!   learning rate and global-norm gradient clipping (candle-nn has neither).
 //!
-//! The candle modules (encoders, resampler, backbone, decoders, CVAE head) and
-//! training build on these in the same crate.
+//! Training lives in `foresight-training`, the dora node in `nodes/policy`.
 
 mod action_head;
 mod backbone;

@@ -199,7 +199,9 @@ impl Policy {
     }
 
     /// One pass. `aux` runs the depth, future and flow decoders (training, viewing);
-    /// without it only the action head runs — its output is the same either way.
+    /// without it (and without `training`) only the action head runs, on a backbone
+    /// pass over just the tokens the action depends on ([`Backbone::action_subset`]:
+    /// 230 of the paper's 520) — the action is the same either way.
     /// `training` carries the true chunk and the CVAE noise (see [`ActionHead`]).
     pub fn forward(
         &self,
