@@ -111,25 +111,25 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
     };
     let (full50, full99) = time(iters, || policy.forward(&x, false, None).map(|_| ()))?;
     let (slow50, slow99) = time(iters, || cached(false))?;
-    // What the node runs: fused layer norm and softmax (no backward needed).
-    foresight_model::nn::fused_kernels(true);
-    let (off50, off99) = time(iters, || cached(false))?;
     let (on50, on99) = time(iters, || cached(true))?;
+    // The policy node's `--fused-kernels`: fused layer norm and softmax (no backward).
+    foresight_model::nn::fused_kernels(true);
+    let (fused50, fused99) = time(iters, || cached(false))?;
+    foresight_model::nn::fused_kernels(false);
+    println!("  step, all T frames resampled, aux off: p50 {full50:8.2} ms  p99 {full99:8.2} ms");
     println!(
-        "  step, all T frames resampled, aux off:    p50 {full50:8.2} ms  p99 {full99:8.2} ms"
-    );
-    println!(
-        "  + frame tokens cached (one new frame):     p50 {slow50:8.2} ms  p99 {slow99:8.2} ms  ({:.2}x faster)",
+        "  the node's step (frame tokens cached):  p50 {slow50:8.2} ms  p99 {slow99:8.2} ms  ({:.2}x faster)",
         full50 / slow50
     );
     println!(
-        "  + fused kernels: the node's step, aux off: p50 {off50:8.2} ms  p99 {off99:8.2} ms  ({:.2}x faster than the full pass)",
-        full50 / off50
+        "  the node's step, --fused-kernels:       p50 {fused50:8.2} ms  p99 {fused99:8.2} ms  ({:.2}x the default)",
+        slow50 / fused50
     );
     println!(
-        "  the node's step, aux on:                   p50 {on50:8.2} ms  p99 {on99:8.2} ms  (aux costs {:+.2} ms)",
-        on50 - off50
+        "  the node's step, aux heads on:          p50 {on50:8.2} ms  p99 {on99:8.2} ms  (aux costs {:+.2} ms)",
+        on50 - slow50
     );
+    let off50 = slow50.min(fused50);
     if let Some(python) = torch {
         let new = policy.frame_tokens(&newest)?;
         let mut window = frames[1..].to_vec();
@@ -159,7 +159,7 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
             );
         }
         println!(
-            "  ours / PyTorch, p50: {:.2} (below 1.0: candle is faster)",
+            "  ours (the faster kernels) / PyTorch, p50: {:.2} (below 1.0: candle is faster)",
             off50 / t.p50_ms
         );
     } else {

@@ -33,6 +33,10 @@ struct Args {
     /// Cameras, main view first, as the checkpoint was trained.
     #[arg(long, value_delimiter = ',', default_value = "corner,gripperPOV")]
     cameras: Vec<String>,
+    /// Use candle's fused layer norm and softmax: faster for paper-sized models,
+    /// slower for `small` (README, Benchmarks).
+    #[arg(long)]
+    fused_kernels: bool,
     /// Write the offline action error as JSON here at the end.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -40,8 +44,8 @@ struct Args {
 
 fn main() -> eyre::Result<()> {
     let args = Args::parse();
-    // Inference only: candle's fused layer norm and softmax.
-    foresight_model::nn::fused_kernels(true);
+    // Inference only, so candle's fused layer norm and softmax may run.
+    foresight_model::nn::fused_kernels(args.fused_kernels);
     let mut runner = Runner::load(&args.checkpoint, &args.models, args.cameras.clone())?;
     let c = runner.config();
     println!(
