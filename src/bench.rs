@@ -10,7 +10,9 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use foresight::dataflow::{point_policy, replace_arg, require_binaries, rewrite, run, set_env};
+use foresight::dataflow::{
+    point_policy, replace_arg, require_binaries, rewrite, run, set_env, without_node,
+};
 use foresight_recording::Session;
 
 /// One `timing <node> <label> n= p50_ms= p99_ms= mean_ms=` line.
@@ -77,6 +79,7 @@ pub fn graph(resolutions: &[u32], episodes: usize) -> eyre::Result<()> {
         "tracker",
         "recorder",
         "actuator",
+        "policy",
     ])?;
     println!(
         "foresight bench graph: {episodes} pick-place-v3 episodes per resolution, two cameras"
@@ -116,15 +119,29 @@ pub fn graph(resolutions: &[u32], episodes: usize) -> eyre::Result<()> {
             "policy" => point_policy(node, &dir.path().join(format!("policy-{res}.json"))),
             _ => {}
         })?;
-        let log = run(&doc, dir.path(), Duration::from_secs(600))?;
+        // The data plane alone first (the policy node removed), then the whole graph.
+        let mut plane = doc.clone();
+        without_node(&mut plane, "policy");
+        let log = run(&plane, dir.path(), Duration::from_secs(600))?;
         let replay_rate = frames_per_s(&log).unwrap_or(f64::NAN) / 2.0;
         let t = timings(&log);
+        let with_policy = run(&doc, dir.path(), Duration::from_secs(600))?;
+        let policy_rate = frames_per_s(&with_policy).unwrap_or(f64::NAN) / 2.0;
+        let tp = timings(&with_policy);
         println!("\n{res}x{res} px: {steps} steps");
         println!("  collection (sim + expert + actuator + recorder): {sim_rate:.1} steps/s");
         println!(
-            "  replay through dataflow.yml at full speed:       {replay_rate:.1} steps/s = {:.2}x the collection rate",
+            "  replay of the data plane at full speed:          {replay_rate:.1} steps/s = {:.2}x the collection rate",
             replay_rate / sim_rate
         );
+        let policy_busy = tp
+            .get(&("policy".to_string(), "busy".to_string()))
+            .map_or(f64::NAN, |v| v.n * v.mean_ms / steps as f64);
+        println!(
+            "  replay with the policy node (dataflow.yml as is): {policy_rate:.1} steps/s; policy busy {policy_busy:.1} ms per step ({:.0} steps/s at most)",
+            1e3 / policy_busy
+        );
+        println!("  the data plane without the policy:");
         println!("  per-hop latency, ms (p50 / p99):");
         for ((node, label), v) in &t {
             if let Some(input) = label.strip_prefix("hop:") {

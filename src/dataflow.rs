@@ -98,6 +98,26 @@ pub fn point_policy(map: &mut Mapping, report: &Path) {
     replace_arg(map, "out/policy.json", &report.to_string_lossy());
 }
 
+/// Remove node `id` from a rewritten dataflow, and every input fed by it.
+pub fn without_node(doc: &mut Value, id: &str) {
+    let prefix = format!("{id}/");
+    if let Some(Value::Sequence(nodes)) = doc.get_mut("nodes") {
+        nodes.retain(|n| n.get("id").and_then(Value::as_str) != Some(id));
+        for node in nodes.iter_mut() {
+            if let Some(Value::Mapping(inputs)) = node.get_mut("inputs") {
+                inputs.retain(|_, v| {
+                    let source = match v {
+                        Value::String(s) => Some(s.as_str()),
+                        Value::Mapping(m) => m.get("source").and_then(Value::as_str),
+                        _ => None,
+                    };
+                    !source.is_some_and(|s| s.starts_with(&prefix))
+                });
+            }
+        }
+    }
+}
+
 /// Set an env value of a node.
 pub fn set_env(map: &mut Mapping, key: &str, value: &str) {
     let env = map
