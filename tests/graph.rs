@@ -118,7 +118,7 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     }
     // The arm moves: some tracked points travel more than a pixel over 6 frames.
     assert!(some_point_moves(&tracks), "no tracked point moved");
-    check_rrd(&rrd);
+    common::check_rrd(&rrd);
     // The shipped policy answered every step, and its actions are closer to the
     // recorded expert's than sending zeros would be.
     assert_eq!(replayed.topic("policy_action").count(), 177);
@@ -144,30 +144,6 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     ] {
         assert_eq!(replayed.topic(topic).count(), 177, "{topic}");
     }
-}
-
-/// The viewer's recording loads in rerun (when the rerun CLI is installed, as
-/// scripts/setup.sh does) and holds images of every frame.
-fn check_rrd(rrd: &std::path::Path) {
-    let size = std::fs::metadata(rrd).map(|m| m.len()).unwrap_or(0);
-    assert!(size > 1_000_000, "{} is {size} bytes", rrd.display());
-    let rerun = common::root().join(".venv/bin/rerun");
-    if !rerun.exists() {
-        eprintln!("rerun CLI not installed: skipping `rerun rrd verify`");
-        return;
-    }
-    let out = std::process::Command::new(&rerun)
-        .args(["rrd", "verify"])
-        .arg(rrd)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "rerun rrd verify {}:\n{}{}",
-        rrd.display(),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 #[test]

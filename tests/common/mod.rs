@@ -27,3 +27,27 @@ pub fn rewrite(
 pub fn run(doc: &serde_yaml::Value, dir: &Path, limit: Duration) -> String {
     foresight::dataflow::run(doc, dir, limit).unwrap_or_else(|e| panic!("{e}"))
 }
+
+/// The viewer's recording loads in rerun (when the rerun CLI is installed, as
+/// scripts/setup.sh does) and holds images of every frame.
+pub fn check_rrd(rrd: &std::path::Path) {
+    let size = std::fs::metadata(rrd).map(|m| m.len()).unwrap_or(0);
+    assert!(size > 1_000_000, "{} is {size} bytes", rrd.display());
+    let rerun = root().join(".venv/bin/rerun");
+    if !rerun.exists() {
+        eprintln!("rerun CLI not installed: skipping `rerun rrd verify`");
+        return;
+    }
+    let out = std::process::Command::new(&rerun)
+        .args(["rrd", "verify"])
+        .arg(rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "rerun rrd verify {}:\n{}{}",
+        rrd.display(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -5,8 +5,11 @@
 //! replays, `recorded_action` (ActionChunk) for the offline action error.
 //! Outputs: `action` (ActionChunk of one step: the action to execute now) and
 //! `action_chunk` (the K-step chunk), both with the header of the step they answer.
+//! With `--foresight` also `foresight_frames` (CameraFrame) and `foresight_tracks`
+//! (Tracks): the aux heads' predictions, for the viewer (see `foresight.rs`).
 //! Malformed input is reported and dropped; the node never stops on it.
 
+mod foresight;
 mod offline;
 mod runner;
 
@@ -37,6 +40,11 @@ struct Args {
     /// slower for `small` (README, Benchmarks).
     #[arg(long)]
     fused_kernels: bool,
+    /// Run the aux heads (current depth, future RGB-D, flow) at every step and send
+    /// their predictions on `foresight_frames` and `foresight_tracks`, for viewing.
+    /// The actions do not change; a step takes about 3× as long.
+    #[arg(long)]
+    foresight: bool,
     /// Write the offline action error as JSON here at the end.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -47,6 +55,7 @@ fn main() -> eyre::Result<()> {
     // Inference only, so candle's fused layer norm and softmax may run.
     foresight_model::nn::fused_kernels(args.fused_kernels);
     let mut runner = Runner::load(&args.checkpoint, &args.models, args.cameras.clone())?;
+    runner.set_foresight(args.foresight);
     let c = runner.config();
     println!(
         "policy: {} (T={}, K={}, {}², variant {:?}, {:?} + {:?})",
@@ -104,6 +113,14 @@ fn main() -> eyre::Result<()> {
                 for a in answers {
                     send(&mut node, "action_chunk", &a.chunk)?;
                     send(&mut node, "action", &a.action)?;
+                    if let Some(f) = &a.foresight {
+                        for frame in &f.frames {
+                            send(&mut node, "foresight_frames", frame)?;
+                        }
+                        if let Some(t) = &f.tracks {
+                            send(&mut node, "foresight_tracks", t)?;
+                        }
+                    }
                     offline.ours(&a.action);
                     sent += 1;
                 }

@@ -17,6 +17,8 @@ use foresight_model::processor::{Normalizer, Vision, resize_rgb8, rgb_tensor};
 use foresight_model::{Config, Policy, PolicyInput};
 use foresight_msgs::{ActionChunk, CameraFrame, EpisodeEvent, Header, Proprio};
 
+use crate::foresight::{Current, ForesightMsgs, messages};
+
 /// Steps waiting for a partner are dropped beyond this many, oldest first. On a
 /// full-speed replay proprio runs far ahead of the frames (which queue behind the
 /// encoder), so this is generous: a waiting step without frames is a few floats.
@@ -25,6 +27,8 @@ const MAX_PENDING: usize = 4096;
 #[derive(Default)]
 struct Pending {
     frames: Vec<Option<Tensor>>,
+    /// The frames as the model saw them, kept only with foresight on.
+    current: Vec<Option<Current>>,
     proprio: Option<Vec<f32>>,
     stamp_ns: i64,
 }
@@ -36,6 +40,8 @@ pub struct Answer {
     pub chunk: ActionChunk,
     /// Its first action: the one to execute now.
     pub action: ActionChunk,
+    /// The aux heads' predictions, with foresight on.
+    pub foresight: Option<ForesightMsgs>,
 }
 
 /// The policy node's state.
@@ -53,6 +59,8 @@ pub struct Runner {
     history: VecDeque<(i64, Tensor, Vec<f32>)>,
     episode: Option<i64>,
     start_px: Tensor,
+    start_grid: Vec<[f32; 2]>,
+    foresight: bool,
 }
 
 impl Runner {
@@ -78,13 +86,17 @@ impl Runner {
         // Flow queries embed their start pixels; at inference they are a grid.
         let side = (config.flow_points as f64).sqrt().ceil().max(1.0) as usize;
         let cell = config.image_size as f32 / side as f32;
-        let grid: Vec<f32> = (0..config.flow_points)
-            .flat_map(|i| {
+        let start_grid: Vec<[f32; 2]> = (0..config.flow_points)
+            .map(|i| {
                 let (r, c) = (i / side, i % side);
                 [(c as f32 + 0.5) * cell, (r as f32 + 0.5) * cell]
             })
             .collect();
-        let start_px = Tensor::from_vec(grid, (1, config.flow_points, 2), &device)?;
+        let start_px = Tensor::from_vec(
+            start_grid.iter().flatten().copied().collect(),
+            (1, config.flow_points, 2),
+            &device,
+        )?;
         Ok(Self {
             cameras: cameras[..config.active_views()].to_vec(),
             cfg: config,
@@ -99,7 +111,15 @@ impl Runner {
             history: VecDeque::new(),
             episode: None,
             start_px,
+            start_grid,
+            foresight: false,
         })
+    }
+
+    /// Run the aux heads at every step and return their predictions (for viewing;
+    /// the action is the same either way, the step takes about 3× as long).
+    pub fn set_foresight(&mut self, on: bool) {
+        self.foresight = on;
     }
 
     /// The checkpoint's config.
@@ -131,6 +151,11 @@ impl Runner {
         let size = self.cfg.image_size;
         let rgb = resize_rgb8(&f.rgb, f.width, f.height, size as u32)
             .map_err(|e| eyre::eyre!("camera `{}`: {e}", f.camera))?;
+        let current = if self.foresight {
+            Some(Current::new(f, rgb.clone(), size)?)
+        } else {
+            None
+        };
         let tokens = self
             .vision
             .encode(&rgb_tensor(&[rgb], size, &self.device)?)?;
@@ -138,8 +163,10 @@ impl Runner {
         let p = self.slot(&f.header);
         if p.frames.is_empty() {
             p.frames = vec![None; views];
+            p.current = vec![None; views];
         }
         p.frames[view] = Some(tokens);
+        p.current[view] = current;
         self.run_ready()
     }
 
@@ -152,6 +179,14 @@ impl Runner {
                 "proprio has {} values; the checkpoint expects {} arm values and the gripper",
                 raw.len(),
                 self.cfg.arm_dims
+            );
+        }
+        if let Some(i) = raw.iter().position(|v| !v.is_finite()) {
+            eyre::bail!(
+                "proprio of episode {} step {}: value {i} is {}; the step is skipped",
+                p.header.episode,
+                p.header.step,
+                raw[i]
             );
         }
         let normed = self.norm.proprio(&raw);
@@ -217,8 +252,10 @@ impl Runner {
             proprio: Tensor::from_vec(proprio, (1, t, self.cfg.arm_dims + 1), &self.device)?,
             start_px: self.start_px.clone(),
         };
-        let out = self.policy.forward_frames(&frames, &x, false, None)?;
-        let act = out.action.ok_or_else(|| {
+        let out = self
+            .policy
+            .forward_frames(&frames, &x, self.foresight, None)?;
+        let act = out.action.as_ref().ok_or_else(|| {
             eyre::eyre!("the checkpoint is a pretraining model: it has no action head")
         })?;
         let arm = act.arm.squeeze(0)?.to_vec2::<f32>()?;
@@ -228,13 +265,32 @@ impl Runner {
             .zip(&logits)
             .flat_map(|(a, g)| self.norm.action(a, *g))
             .collect();
+        if values.iter().any(|v| !v.is_finite()) {
+            // Never hand the actuator a non-finite command: it holds on no input.
+            eyre::bail!(
+                "episode {episode} step {step}: the policy's action is not finite; not sent"
+            );
+        }
         let header = Header {
             stamp_ns: p.stamp_ns,
             episode,
             step,
         };
         let width = self.cfg.arm_dims + 1;
+        let foresight = if self.foresight {
+            let current: Vec<Current> = p.current.into_iter().flatten().collect();
+            Some(messages(
+                &self.cfg,
+                &out,
+                &current,
+                &self.start_grid,
+                header,
+            )?)
+        } else {
+            None
+        };
         Ok(Answer {
+            foresight,
             action: ActionChunk {
                 header,
                 arm_dims: self.cfg.arm_dims,
@@ -316,10 +372,109 @@ mod tests {
             assert_eq!(x.chunk.steps(), 5);
             assert_eq!(x.action.values, x.chunk.values[..4].to_vec());
         }
+        // Non-finite proprio is refused, and the runner goes on.
+        let mut nan = steps[0].proprio.clone();
+        nan.ee_pose[1] = f32::NAN;
+        let err = a.proprio(&nan).unwrap_err().to_string();
+        assert!(err.contains("proprio") && err.contains("NaN"), "{err}");
         // A frame whose buffer does not match its size is an error naming the camera.
         let mut bad = steps[0].frames["corner"].clone();
         bad.rgb = bad.rgb.slice(0, 100);
         let err = a.frame(&bad).unwrap_err().to_string();
         assert!(err.contains("corner") && err.contains("rgb"), "{err}");
+    }
+
+    fn mean_abs(a: &[u8], b: &[u8]) -> f64 {
+        let sum: u64 = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y) as u64).sum();
+        sum as f64 / a.len() as f64
+    }
+
+    #[test]
+    fn foresight_keeps_the_actions_and_predicts_the_future_frame() {
+        let session = Session::open(root().join("recordings/pick-place-v3.mcap")).unwrap();
+        let ep = episodes(&session).unwrap().remove(0);
+        let event = EpisodeEvent {
+            header: Header {
+                stamp_ns: 0,
+                episode: ep.index,
+                step: 0,
+            },
+            kind: EpisodeEventKind::Start,
+            task: ep.task.clone(),
+            instruction: ep.instruction.clone(),
+            success: None,
+        };
+        let (mut plain, mut seeing) = (runner(), runner());
+        seeing.set_foresight(true);
+        let cfg = seeing.config().clone();
+        let side = cfg.image_size;
+        plain.episode(&event).unwrap();
+        seeing.episode(&event).unwrap();
+        let n = 16;
+        let (mut ours, mut flat) = (0.0, 0.0);
+        for (i, s) in ep.steps[..n].iter().enumerate() {
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            for f in s.frames.values() {
+                a.extend(plain.frame(f).unwrap());
+                b.extend(seeing.frame(f).unwrap());
+            }
+            a.extend(plain.proprio(&s.proprio).unwrap());
+            b.extend(seeing.proprio(&s.proprio).unwrap());
+            let (a, b) = (&a[0], &b[0]);
+            assert!(a.foresight.is_none());
+            for (x, y) in a.chunk.values.iter().zip(&b.chunk.values) {
+                assert!(
+                    (x - y).abs() < 1e-4,
+                    "step {i}: action {x} vs {y} with foresight"
+                );
+            }
+            let f = b.foresight.as_ref().unwrap();
+            let names: Vec<&str> = f.frames.iter().map(|f| f.camera.as_str()).collect();
+            assert_eq!(
+                names,
+                [
+                    "corner_now",
+                    "corner_future",
+                    "gripperPOV_now",
+                    "gripperPOV_future"
+                ]
+            );
+            for fr in &f.frames {
+                assert_eq!((fr.width as usize, fr.height as usize), (side, side));
+                assert_eq!(fr.rgb.len(), side * side * 3);
+                let d = fr.depth_m.as_ref().unwrap();
+                assert!(d.iter().all(|z| z.is_finite()), "{}: depth", fr.camera);
+            }
+            let t = f.tracks.as_ref().unwrap();
+            assert_eq!((t.steps, t.points), (cfg.flow_steps, cfg.flow_points));
+            assert_eq!(t.camera, "corner_now");
+            // The predicted future against the recorded frame S steps on, and against
+            // the same frame predicted as flat patches (each patch its current mean).
+            let truth = &ep.steps[i + cfg.future_shift].frames["corner"];
+            let truth = resize_rgb8(&truth.rgb, truth.width, truth.height, side as u32).unwrap();
+            let now = &f.frames[0].rgb;
+            let p = cfg.decoder.patch_size;
+            let mut flat_img = vec![0u8; now.len()];
+            for (py, px) in (0..side / p).flat_map(|y| (0..side / p).map(move |x| (y, x))) {
+                for c in 0..3 {
+                    let idx = |r: usize, q: usize| ((py * p + r) * side + px * p + q) * 3 + c;
+                    let pix = (0..p).flat_map(|r| (0..p).map(move |q| (r, q)));
+                    let mean = pix.clone().map(|(r, q)| now[idx(r, q)] as f64).sum::<f64>()
+                        / (p * p) as f64;
+                    pix.for_each(|(r, q)| flat_img[idx(r, q)] = mean.round() as u8);
+                }
+            }
+            ours += mean_abs(&f.frames[1].rgb, &truth);
+            flat += mean_abs(&flat_img, &truth);
+        }
+        eprintln!(
+            "future RGB mean abs error over {n} steps: {:.2} predicted, {:.2} flat patches",
+            ours / n as f64,
+            flat / n as f64
+        );
+        assert!(
+            ours < flat,
+            "the future head is no better than flat patches"
+        );
     }
 }

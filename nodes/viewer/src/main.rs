@@ -3,7 +3,9 @@
 //! Inputs (all optional): `frames` (CameraFrame: RGB, depth with its pinhole, and
 //! the camera pose), `tracks` (Tracks, drawn as 2-D strips on the image and 3-D
 //! strips in the camera frame), `action` (ActionChunk: row 0 as scalars per
-//! dimension), `proprio` (Proprio as scalars), `episode` (EpisodeEvent as text).
+//! dimension), `proprio` (Proprio as scalars), `episode` (EpisodeEvent as text),
+//! and `foresight_frames` / `foresight_tracks` (the policy's `--foresight`
+//! predictions: frames and tracks of cameras named `<camera>_now`/`_future`).
 //! Timelines: `frame` (a running count of distinct steps) and `step` (within the
 //! episode). Open the file with `rerun out/session.rrd`. Bad input is reported and
 //! skipped.
@@ -56,8 +58,12 @@ fn main() -> eyre::Result<()> {
         timings.hop(id.as_str(), &metadata);
         let started = std::time::Instant::now();
         let result = match id.as_str() {
-            "frames" => decode(&id, &metadata.parameters, &data).map(|f| logger.frame(&f)),
-            "tracks" => decode(&id, &metadata.parameters, &data).map(|t| logger.tracks(&t)),
+            "frames" | "foresight_frames" => {
+                decode(&id, &metadata.parameters, &data).map(|f| logger.frame(&f))
+            }
+            "tracks" | "foresight_tracks" => {
+                decode(&id, &metadata.parameters, &data).map(|t| logger.tracks(&t))
+            }
             "action" => decode(&id, &metadata.parameters, &data).map(|a| logger.action(&a)),
             "proprio" => decode(&id, &metadata.parameters, &data).map(|p| logger.proprio(&p)),
             "episode" => decode(&id, &metadata.parameters, &data).map(|e| logger.episode(&e)),

@@ -16,6 +16,8 @@
 //!   weights), [`language`] (all-MiniLM-L6-v2 from its PyPI package, CLIP ViT-B/32
 //!   text under the public names);
 //! - [`processor`]: resizing, the encoders by config, proprio/action normalisation;
+//! - [`foresight`]: the aux heads' predictions back to images, depth and tracks,
+//!   for viewing;
 //! - [`flops`]: FLOPs of an inference step, for the benchmark;
 //! - [`checkpoint`]: weights, config and normalisation stats in one folder;
 //! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
@@ -31,6 +33,7 @@ pub mod decoder;
 pub mod efficientnet;
 mod embed;
 pub mod flops;
+pub mod foresight;
 pub mod language;
 mod layout;
 pub mod loss;
