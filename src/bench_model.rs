@@ -14,6 +14,7 @@ use std::time::Instant;
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{VarBuilder, VarMap};
+use foresight_model::checkpoint::frozen;
 use foresight_model::efficientnet::{self, EfficientNetLite0};
 use foresight_model::flops::step_flops;
 use foresight_model::vit::{Vit, VitConfig};
@@ -84,7 +85,9 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
     let cfg = Config::preset(preset)?;
     let dev = Device::Cpu;
     let varmap = VarMap::new();
-    let policy = Policy::new(&cfg, VarBuilder::from_varmap(&varmap, DType::F32, &dev))?;
+    let trainable = Policy::new(&cfg, VarBuilder::from_varmap(&varmap, DType::F32, &dev))?;
+    // As the node loads a checkpoint: frozen weights, so the inference kernels run.
+    let policy = Policy::new(&cfg, frozen(&varmap, &dev))?;
     let params: usize = varmap
         .all_vars()
         .iter()
@@ -112,6 +115,15 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
     let (full50, full99) = time(iters, || policy.forward(&x, false, None).map(|_| ()))?;
     let (slow50, slow99) = time(iters, || cached(false))?;
     let (on50, on99) = time(iters, || cached(true))?;
+    // The same step on the trainable weights: candle's scalar GELU (`tanhf` per element).
+    let (scalar50, scalar99) = time(iters, || {
+        let new = trainable.frame_tokens(&newest)?;
+        let mut window = frames[1..].to_vec();
+        window.push(new);
+        trainable
+            .forward_frames(&window, &x, false, None)
+            .map(|_| ())
+    })?;
     // The policy node's `--fused-kernels`: fused layer norm and softmax (no backward).
     foresight_model::nn::fused_kernels(true);
     let (fused50, fused99) = time(iters, || cached(false))?;
@@ -120,6 +132,10 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
     println!(
         "  the node's step (frame tokens cached):  p50 {slow50:8.2} ms  p99 {slow99:8.2} ms  ({:.2}x faster)",
         full50 / slow50
+    );
+    println!(
+        "  the node's step, candle's scalar GELU:  p50 {scalar50:8.2} ms  p99 {scalar99:8.2} ms  (the vectorised GELU is {:.2}x faster)",
+        scalar50 / slow50
     );
     println!(
         "  the node's step, --fused-kernels:       p50 {fused50:8.2} ms  p99 {fused99:8.2} ms  ({:.2}x the default)",
@@ -170,12 +186,18 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
     let (enc50, enc99, enc_flops) = match cfg.vision {
         VisionEncoder::MaeVitB16 => {
             let vit_map = VarMap::new();
-            let vit = Vit::new(
+            let trainable_vit = Vit::new(
                 VitConfig::mae_vit_b16(),
                 VarBuilder::from_varmap(&vit_map, DType::F32, &dev),
             )?;
+            let vit = Vit::new(VitConfig::mae_vit_b16(), frozen(&vit_map, &dev))?;
             let imgs = Tensor::randn(0f32, 1.0, (cfg.views, 3, 224, 224), &dev)?;
             let (a, b) = time(iters.min(10), || vit.forward(&imgs).map(|_| ()))?;
+            let (scalar, _) = time(iters.min(10), || trainable_vit.forward(&imgs).map(|_| ()))?;
+            println!(
+                "  encoder with candle's scalar GELU (erf): p50 {scalar:8.2} ms  ({:.2}x the vectorised one)",
+                scalar / a
+            );
             (a, b, cfg.views as u64 * VitConfig::mae_vit_b16().flops())
         }
         VisionEncoder::EfficientNetLite0 => {

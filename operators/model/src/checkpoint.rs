@@ -116,7 +116,8 @@ pub struct Checkpoint {
     pub config: Config,
     /// Its weights (trainable: resume from here).
     pub varmap: VarMap,
-    /// The model on those weights.
+    /// The model on a frozen copy of those weights (no gradient tracked, so it
+    /// runs the inference kernels, see [`frozen`]): for inference only.
     pub policy: Policy,
     /// Its normalisation statistics.
     pub stats: NormStats,
@@ -137,17 +138,30 @@ pub fn load(dir: &Path, device: &Device) -> Result<Checkpoint, CheckpointError> 
         reason: e.to_string(),
     })?;
     let varmap = VarMap::new();
-    let policy = Policy::new(
+    Policy::new(
         &config,
         VarBuilder::from_varmap(&varmap, DType::F32, device),
     )?;
     load_weights(&dir.join("model.safetensors"), &varmap, device)?;
+    let policy = Policy::new(&config, frozen(&varmap, device))?;
     Ok(Checkpoint {
         config,
         varmap,
         policy,
         stats,
     })
+}
+
+/// The weights of `varmap` as plain tensors that no gradient is tracked through
+/// (they share the variables' storage). A model built on them is for inference,
+/// and takes the inference kernels ([`crate::gelu`]).
+pub fn frozen(varmap: &VarMap, device: &Device) -> VarBuilder<'static> {
+    let data = varmap.data().lock().unwrap_or_else(|e| e.into_inner());
+    let tensors: HashMap<String, Tensor> = data
+        .iter()
+        .map(|(name, var)| (name.clone(), var.as_tensor().detach()))
+        .collect();
+    VarBuilder::from_tensors(tensors, DType::F32, device)
 }
 
 /// Set every variable of `varmap` from `path`, checking names and shapes.

@@ -89,7 +89,8 @@ impl Mlp {
 
 impl Module for Mlp {
     fn forward(&self, xs: &Tensor) -> Result<Tensor> {
-        self.c_proj.forward(&self.c_fc.forward(xs)?.gelu()?)
+        self.c_proj
+            .forward(&crate::gelu::gelu(&self.c_fc.forward(xs)?)?)
     }
 }
 

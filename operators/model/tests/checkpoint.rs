@@ -44,7 +44,7 @@ fn a_checkpoint_roundtrips_to_the_same_actions() {
     let cfg = tiny();
     let dir = tempfile::tempdir().unwrap();
     let varmap = VarMap::new();
-    let policy = Policy::new(
+    Policy::new(
         &cfg,
         VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu),
     )
@@ -54,7 +54,15 @@ fn a_checkpoint_roundtrips_to_the_same_actions() {
     assert_eq!(loaded.config, cfg);
     assert_eq!(loaded.stats, stats());
     let x = input(&cfg);
-    let a = policy.forward(&x, false, None).unwrap().action.unwrap().arm;
+    // The loaded policy is frozen (inference kernels): compare it with the
+    // original weights frozen the same way, bit for bit.
+    let original = Policy::new(&cfg, checkpoint::frozen(&varmap, &Device::Cpu)).unwrap();
+    let a = original
+        .forward(&x, false, None)
+        .unwrap()
+        .action
+        .unwrap()
+        .arm;
     let b = loaded
         .policy
         .forward(&x, false, None)

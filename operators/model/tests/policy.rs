@@ -93,6 +93,26 @@ fn inference_output_does_not_depend_on_the_aux_heads() {
 }
 
 #[test]
+fn frozen_weights_take_the_inference_gelu_and_give_the_same_outputs() {
+    let cfg = tiny(Variant::ThreeD);
+    let (varmap, trainable) = build(&cfg);
+    let frozen = Policy::new(&cfg, checkpoint::frozen(&varmap, &Device::Cpu)).unwrap();
+    let x = input(&cfg, 2);
+    for aux in [false, true] {
+        let (a, b) = (
+            trainable.forward(&x, aux, None).unwrap(),
+            frozen.forward(&x, aux, None).unwrap(),
+        );
+        let (aa, ba) = (a.action.unwrap(), b.action.unwrap());
+        assert!(testing::max_abs_diff(&aa.arm, &ba.arm) < 1e-5, "aux {aux}");
+        if aux {
+            assert!(testing::max_abs_diff(&a.flow.unwrap(), &b.flow.unwrap()) < 1e-5);
+            assert!(testing::max_abs_diff(&a.future.unwrap(), &b.future.unwrap()) < 1e-5);
+        }
+    }
+}
+
+#[test]
 fn cached_frame_tokens_give_the_same_action_as_the_full_pass() {
     let cfg = tiny(Variant::ThreeD);
     let (_, p) = build(&cfg);
