@@ -2,8 +2,10 @@
 //! one run for a config preset (random weights: the cost does not depend on their
 //! values):
 //! - the step as the policy node runs it (the new frame's resampler, then the
-//!   window over cached frame tokens), against the full pass that resamples all
-//!   T frames every step, with the aux heads off and on;
+//!   window over cached frame tokens, on frozen weights: the inference kernels),
+//!   against the full pass that resamples all T frames every step, the same step
+//!   on trainable weights (training's differentiable ops), with candle's fused
+//!   layer norm and softmax, and with the aux heads on;
 //! - the frozen encoder on a step's new frames (EfficientNet-Lite0 from `models/`,
 //!   or the MAE ViT-B/16);
 //! - FLOPs per step and the fraction of this CPU's matmul rate (candle's gemm on a
@@ -115,7 +117,8 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
     let (full50, full99) = time(iters, || policy.forward(&x, false, None).map(|_| ()))?;
     let (slow50, slow99) = time(iters, || cached(false))?;
     let (on50, on99) = time(iters, || cached(true))?;
-    // The same step on the trainable weights: candle's scalar GELU (`tanhf` per element).
+    // The same step on the trainable weights: candle's differentiable ops (GELU
+    // by `tanhf` per element, layer norm and softmax as chains of tensor ops).
     let (scalar50, scalar99) = time(iters, || {
         let new = trainable.frame_tokens(&newest)?;
         let mut window = frames[1..].to_vec();
@@ -134,7 +137,7 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
         full50 / slow50
     );
     println!(
-        "  the node's step, candle's scalar GELU:  p50 {scalar50:8.2} ms  p99 {scalar99:8.2} ms  (the vectorised GELU is {:.2}x faster)",
+        "  the node's step, training's ops:        p50 {scalar50:8.2} ms  p99 {scalar99:8.2} ms  (the inference kernels are {:.2}x faster)",
         scalar50 / slow50
     );
     println!(
@@ -195,7 +198,7 @@ pub fn run(preset: &str, iters: usize, models: &Path, torch: Option<&Path>) -> e
             let (a, b) = time(iters.min(10), || vit.forward(&imgs).map(|_| ()))?;
             let (scalar, _) = time(iters.min(10), || trainable_vit.forward(&imgs).map(|_| ()))?;
             println!(
-                "  encoder with candle's scalar GELU (erf): p50 {scalar:8.2} ms  ({:.2}x the vectorised one)",
+                "  encoder with candle's scalar GELU (erf): p50 {scalar:8.2} ms  ({:.2}x the inference kernel's)",
                 scalar / a
             );
             (a, b, cfg.views as u64 * VitConfig::mae_vit_b16().flops())

@@ -154,7 +154,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<Checkpoint, CheckpointError> 
 
 /// The weights of `varmap` as plain tensors that no gradient is tracked through
 /// (they share the variables' storage). A model built on them is for inference,
-/// and takes the inference kernels ([`crate::gelu`]).
+/// and takes the inference kernels ([`crate::kernels`]).
 pub fn frozen(varmap: &VarMap, device: &Device) -> VarBuilder<'static> {
     let data = varmap.data().lock().unwrap_or_else(|e| e.into_inner());
     let tensors: HashMap<String, Tensor> = data

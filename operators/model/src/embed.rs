@@ -56,7 +56,7 @@ impl ProprioEmbedding {
             .to_dtype(proprio.dtype())?;
         let one_hot = Tensor::cat(&[&(1.0 - &open)?, &open], D::Minus1)?;
         let summed = (self.arm.forward(&arm)? + self.gripper.forward(&one_hot)?)?;
-        self.mix.forward(&crate::gelu::gelu(&summed)?)
+        self.mix.forward(&crate::kernels::gelu(&summed)?)
     }
 }
 

@@ -18,7 +18,8 @@
 //! - [`processor`]: resizing, the encoders by config, proprio/action normalisation;
 //! - [`foresight`]: the aux heads' predictions back to images, depth and tracks,
 //!   for viewing;
-//! - [`gelu`]: vectorised GELU kernels for inference (candle's CPU GELU is scalar);
+//! - [`kernels`]: vectorised GELU, layer norm and softmax for inference on frozen
+//!   weights (candle's CPU GELU is scalar, its fused ops hop to the thread pool);
 //! - [`flops`]: FLOPs of an inference step, for the benchmark;
 //! - [`checkpoint`]: weights, config and normalisation stats in one folder;
 //! - [`loss`]: the paper's loss terms and weights; [`schedule`]: warm-up + cosine
@@ -35,7 +36,7 @@ pub mod efficientnet;
 mod embed;
 pub mod flops;
 pub mod foresight;
-pub mod gelu;
+pub mod kernels;
 pub mod language;
 mod layout;
 pub mod loss;

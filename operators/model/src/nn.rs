@@ -6,13 +6,14 @@
 //! blocks use `ops::layer_norm_slow` and `ops::softmax`, which differentiate, and
 //! the crate's tests check that every parameter receives a gradient.
 //!
-//! At inference the fused kernels are several times faster: [`fused_kernels`]
-//! turns them on for the calling thread (the policy node and the benchmark do;
-//! training never does, and a thread starts with them off).
+//! On frozen weights (inference) GELU, layer norm and softmax take the vectorised
+//! single-pass [`crate::kernels`]; with gradients tracked, candle's differentiable
+//! ops. [`fused_kernels`] instead picks candle's fused layer norm and softmax for
+//! the calling thread (the node's `--fused-kernels`; a thread starts with them off).
 
 use std::cell::Cell;
 
-use candle_core::{D, Module, Result, Tensor};
+use candle_core::{Module, Result, Tensor};
 use candle_nn::{Linear, VarBuilder, linear, ops};
 
 thread_local! {
@@ -35,7 +36,7 @@ pub fn softmax_last(xs: &Tensor) -> Result<Tensor> {
     if fused_kernels_enabled() {
         ops::softmax_last_dim(&xs.contiguous()?)
     } else {
-        ops::softmax(xs, D::Minus1)
+        crate::kernels::softmax_last(xs)
     }
 }
 
@@ -65,7 +66,7 @@ impl Module for LayerNorm {
         if fused_kernels_enabled() {
             ops::layer_norm(&xs.contiguous()?, &self.weight, &self.bias, self.eps)
         } else {
-            ops::layer_norm_slow(xs, &self.weight, &self.bias, self.eps)
+            crate::kernels::layer_norm(xs, &self.weight, &self.bias, self.eps)
         }
     }
 }
@@ -90,7 +91,7 @@ impl Mlp {
 impl Module for Mlp {
     fn forward(&self, xs: &Tensor) -> Result<Tensor> {
         self.c_proj
-            .forward(&crate::gelu::gelu(&self.c_fc.forward(xs)?)?)
+            .forward(&crate::kernels::gelu(&self.c_fc.forward(xs)?)?)
     }
 }
 

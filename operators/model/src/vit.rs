@@ -102,7 +102,7 @@ impl VitBlock {
         let attn = ops::softmax_last_dim(&(q.matmul(&k.t()?)? * (1.0 / (hd as f64).sqrt()))?)?;
         let out = attn.matmul(&v)?.transpose(1, 2)?.reshape((b, n, w))?;
         let xs = (xs + self.proj.forward(&out)?)?;
-        let h = self.fc2.forward(&crate::gelu::gelu_erf(
+        let h = self.fc2.forward(&crate::kernels::gelu_erf(
             &self.fc1.forward(&self.norm2.forward(&xs)?)?,
         )?)?;
         &xs + h

@@ -93,7 +93,7 @@ fn inference_output_does_not_depend_on_the_aux_heads() {
 }
 
 #[test]
-fn frozen_weights_take_the_inference_gelu_and_give_the_same_outputs() {
+fn frozen_weights_take_the_inference_kernels_and_give_the_same_outputs() {
     let cfg = tiny(Variant::ThreeD);
     let (varmap, trainable) = build(&cfg);
     let frozen = Policy::new(&cfg, checkpoint::frozen(&varmap, &Device::Cpu)).unwrap();
