@@ -42,7 +42,7 @@ struct Args {
     fused_kernels: bool,
     /// Run the aux heads (current depth, future RGB-D, flow) at every step and send
     /// their predictions on `foresight_frames` and `foresight_tracks`, for viewing.
-    /// The actions do not change; a step takes about 3× as long.
+    /// The actions do not change; a policy step takes 2.5× (small) to 5× (paper) as long.
     #[arg(long)]
     foresight: bool,
     /// Write the offline action error as JSON here at the end.

@@ -117,7 +117,7 @@ impl Runner {
     }
 
     /// Run the aux heads at every step and return their predictions (for viewing;
-    /// the action is the same either way, the step takes about 3× as long).
+    /// the action is the same either way; the step takes 2.5–5× as long).
     pub fn set_foresight(&mut self, on: bool) {
         self.foresight = on;
     }
