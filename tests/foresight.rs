@@ -5,7 +5,7 @@ mod common;
 
 use std::time::Duration;
 
-use foresight_msgs::{CameraFrame, Message, Tracks};
+use foresight_msgs::{CameraFrame, Tracks};
 use foresight_recording::Session;
 
 #[test]
@@ -37,13 +37,7 @@ fn the_foresight_graph_records_and_draws_every_steps_predictions() {
     let s = Session::open_intact(&out).unwrap();
     let steps = 177;
     // Per step and camera: the `_now` frame and the `_future` prediction.
-    let frames: Vec<CameraFrame> = s
-        .topic("foresight_frames")
-        .map(|m| {
-            let (array, meta) = m.decode().unwrap();
-            CameraFrame::from_arrow(&array, &meta).unwrap()
-        })
-        .collect();
+    let frames: Vec<CameraFrame> = common::decode_topic(&s, "foresight_frames");
     assert_eq!(frames.len(), steps * 4);
     let names: Vec<&str> = frames[..4].iter().map(|f| f.camera.as_str()).collect();
     assert_eq!(
@@ -59,26 +53,10 @@ fn the_foresight_graph_records_and_draws_every_steps_predictions() {
         frames.iter().all(|f| f.depth_m.is_some()),
         "3d predicts depth"
     );
-    let tracks: Vec<Tracks> = s
-        .topic("foresight_tracks")
-        .map(|m| {
-            let (array, meta) = m.decode().unwrap();
-            Tracks::from_arrow(&array, &meta).unwrap()
-        })
-        .collect();
+    let tracks: Vec<Tracks> = common::decode_topic(&s, "foresight_tracks");
     assert_eq!(tracks.len(), steps);
     assert!(tracks.iter().all(|t| t.camera == "corner_now"));
     // The policy still answered every step, as well as in the default graph.
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    assert_eq!(r["steps"], steps, "{r}");
-    let (ours, zero) = (
-        r["arm_mae_mean"].as_f64().unwrap(),
-        r["zero_action_mae_mean"].as_f64().unwrap(),
-    );
-    assert!(
-        ours < 0.5 * zero,
-        "offline arm MAE {ours} vs all-zero {zero}"
-    );
+    common::assert_policy_report(&report, steps);
     common::check_rrd(&rrd);
 }

@@ -5,7 +5,7 @@ mod common;
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use foresight_msgs::{Message, Tracks};
+use foresight_msgs::Tracks;
 use foresight_recording::Session;
 
 const BUNDLED: &str = "recordings/pick-place-v3.mcap";
@@ -20,12 +20,7 @@ fn lossless_by_topic(s: &Session) -> BTreeMap<String, Vec<Vec<u8>>> {
 
 /// The tracks of a session, decoded.
 fn tracks_of(s: &Session) -> Vec<Tracks> {
-    s.topic("tracks")
-        .map(|m| {
-            let (array, meta) = m.decode().unwrap();
-            Tracks::from_arrow(&array, &meta).unwrap()
-        })
-        .collect()
+    common::decode_topic(s, "tracks")
 }
 
 /// Tracks the graph must emit for a session: one per step with L - 1 successors.
@@ -123,17 +118,7 @@ fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
     // recorded expert's than sending zeros would be.
     assert_eq!(replayed.topic("policy_action").count(), 177);
     assert_eq!(replayed.topic("policy_chunk").count(), 177);
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    assert_eq!(r["steps"], 177, "{r}");
-    let (ours, zero) = (
-        r["arm_mae_mean"].as_f64().unwrap(),
-        r["zero_action_mae_mean"].as_f64().unwrap(),
-    );
-    assert!(
-        ours < 0.5 * zero,
-        "offline arm MAE {ours} vs all-zero {zero}"
-    );
+    common::assert_policy_report(&report, 177);
     assert!(log.contains("policy: offline action error"), "{log}");
     // Foxglove channels are there for viewers.
     for topic in [

@@ -51,3 +51,32 @@ pub fn check_rrd(rrd: &std::path::Path) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Every message of `topic` in a session, decoded as `M`.
+pub fn decode_topic<M: foresight_msgs::Message>(
+    s: &foresight_recording::Session,
+    topic: &str,
+) -> Vec<M> {
+    s.topic(topic)
+        .map(|m| {
+            let (array, meta) = m.decode().unwrap();
+            M::from_arrow(&array, &meta).unwrap()
+        })
+        .collect()
+}
+
+/// The policy's offline-error report: every one of `steps` answered, and an arm
+/// error below half that of all-zero actions.
+pub fn assert_policy_report(report: &Path, steps: usize) {
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
+    assert_eq!(r["steps"], steps, "{r}");
+    let (ours, zero) = (
+        r["arm_mae_mean"].as_f64().unwrap(),
+        r["zero_action_mae_mean"].as_f64().unwrap(),
+    );
+    assert!(
+        ours < 0.5 * zero,
+        "offline arm MAE {ours} vs all-zero {zero}"
+    );
+}

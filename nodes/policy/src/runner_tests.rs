@@ -19,12 +19,9 @@ fn runner() -> Runner {
     .expect("shipped checkpoint and models/ (scripts/setup.sh)")
 }
 
-#[test]
-fn inputs_in_any_order_give_the_same_actions_and_bad_frames_are_errors() {
-    let session = Session::open(root().join("recordings/pick-place-v3.mcap")).unwrap();
-    let ep = episodes(&session).unwrap().remove(0);
-    let steps = &ep.steps[..12];
-    let event = EpisodeEvent {
+/// The start event of a recorded episode (its instruction).
+fn start_of(ep: &foresight_dataset::Episode) -> EpisodeEvent {
+    EpisodeEvent {
         header: Header {
             stamp_ns: 0,
             episode: ep.index,
@@ -34,7 +31,15 @@ fn inputs_in_any_order_give_the_same_actions_and_bad_frames_are_errors() {
         task: ep.task.clone(),
         instruction: ep.instruction.clone(),
         success: None,
-    };
+    }
+}
+
+#[test]
+fn inputs_in_any_order_give_the_same_actions_and_bad_frames_are_errors() {
+    let session = Session::open(root().join("recordings/pick-place-v3.mcap")).unwrap();
+    let ep = episodes(&session).unwrap().remove(0);
+    let steps = &ep.steps[..12];
+    let event = start_of(&ep);
     // In order: instruction first, each step's frames then proprio.
     let mut a = runner();
     let mut in_order = a.episode(&event).unwrap();
@@ -86,17 +91,7 @@ fn mean_abs(a: &[u8], b: &[u8]) -> f64 {
 fn foresight_keeps_the_actions_and_predicts_the_future_frame() {
     let session = Session::open(root().join("recordings/pick-place-v3.mcap")).unwrap();
     let ep = episodes(&session).unwrap().remove(0);
-    let event = EpisodeEvent {
-        header: Header {
-            stamp_ns: 0,
-            episode: ep.index,
-            step: 0,
-        },
-        kind: EpisodeEventKind::Start,
-        task: ep.task.clone(),
-        instruction: ep.instruction.clone(),
-        success: None,
-    };
+    let event = start_of(&ep);
     let (mut plain, mut seeing) = (runner(), runner());
     seeing.set_foresight(true);
     let cfg = seeing.config().clone();
