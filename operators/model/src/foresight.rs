@@ -102,7 +102,12 @@ pub fn decode(
     start_px: &[[f32; 2]],
 ) -> Result<Foresight> {
     let (side, patch) = (cfg.image_size, cfg.decoder.patch_size);
-    let dev = &Device::Cpu;
+    // The references live where the predictions do.
+    let dev = &[&out.depth, &out.future, &out.flow]
+        .into_iter()
+        .flatten()
+        .next()
+        .map_or(Device::Cpu, |t| t.device().clone());
     let rgb_values = patch * patch * 3;
     let mut views = Vec::with_capacity(current.len());
     for (v, cur) in current.iter().enumerate() {

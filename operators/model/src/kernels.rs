@@ -192,26 +192,27 @@ pub fn layer_norm(xs: &Tensor, weight: &Tensor, bias: &Tensor, eps: f32) -> Resu
     Tensor::from_vec(y, xs.shape(), xs.device())
 }
 
+/// `kernel` over `xs` on the fast path, else candle's differentiable `fallback`.
+fn elementwise(
+    xs: &Tensor,
+    name: &'static str,
+    kernel: fn(&[f32], &mut [f32]),
+    fallback: fn(&Tensor) -> Result<Tensor>,
+) -> Result<Tensor> {
+    if !fast_path(xs) {
+        return fallback(xs);
+    }
+    xs.contiguous()?.apply_op1_no_bwd(&Fast { name, kernel })
+}
+
 /// The tanh-approximated GELU (candle's `gelu`), vectorised at inference.
 pub fn gelu(xs: &Tensor) -> Result<Tensor> {
-    if !fast_path(xs) {
-        return xs.gelu();
-    }
-    xs.contiguous()?.apply_op1_no_bwd(&Fast {
-        name: "gelu-tanh-simd",
-        kernel: gelu_tanh_slice,
-    })
+    elementwise(xs, "gelu-tanh-simd", gelu_tanh_slice, Tensor::gelu)
 }
 
 /// The exact (erf) GELU (candle's `gelu_erf`), vectorised at inference.
 pub fn gelu_erf(xs: &Tensor) -> Result<Tensor> {
-    if !fast_path(xs) {
-        return xs.gelu_erf();
-    }
-    xs.contiguous()?.apply_op1_no_bwd(&Fast {
-        name: "gelu-erf-simd",
-        kernel: gelu_erf_slice,
-    })
+    elementwise(xs, "gelu-erf-simd", gelu_erf_slice, Tensor::gelu_erf)
 }
 
 #[cfg(test)]
