@@ -2,7 +2,7 @@
 //! it without its `build:` lines, and hand back its log.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use eyre::{Context, bail, eyre};
@@ -81,6 +81,27 @@ pub fn replace_arg(map: &mut Mapping, from: &str, to: &str) {
     }
 }
 
+/// A line above a progress bar, or on stderr when the bar is hidden (output
+/// to a file or pipe, as in a background run): the log keeps it either way.
+pub fn say(bar: &indicatif::ProgressBar, line: String) {
+    if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
+    }
+}
+
+/// Append `extra` to a node's `args` string.
+pub fn append_args(map: &mut Mapping, extra: &str) {
+    let args = map
+        .entry(Value::from("args"))
+        .or_insert_with(|| Value::from(""));
+    if let Value::String(args) = args {
+        args.push(' ');
+        args.push_str(extra);
+    }
+}
+
 /// Point the `policy` node of `dataflow.yml` at the repository's checkpoint and
 /// encoders from any working directory, and its offline-error report at `report`.
 pub fn point_policy(map: &mut Mapping, report: &Path) {
@@ -131,9 +152,23 @@ pub fn set_env(map: &mut Mapping, key: &str, value: &str) {
 /// Run a dataflow with `dora run` in `dir`, at most `limit`; returns the combined
 /// log, or an error holding it when dora fails or runs past the limit.
 pub fn run(doc: &Value, dir: &Path, limit: Duration) -> eyre::Result<String> {
+    run_polling(doc, dir, limit, || {})
+}
+
+/// [`run`], calling `poll` about twice a second while dora runs (to move a
+/// progress bar from what the graph writes). The log goes to `dir/dora.log`.
+pub fn run_polling(
+    doc: &Value,
+    dir: &Path,
+    limit: Duration,
+    mut poll: impl FnMut(),
+) -> eyre::Result<String> {
     let yaml = dir.join("dataflow.yml");
     std::fs::write(&yaml, serde_yaml::to_string(doc)?)
         .wrap_err_with(|| format!("writing {}", yaml.display()))?;
+    let log_path = dir.join("dora.log");
+    let log_file = std::fs::File::create(&log_path)
+        .wrap_err_with(|| format!("writing {}", log_path.display()))?;
     let started = Instant::now();
     let mut cmd = Command::new(dora());
     // Python nodes run with the `python` on PATH: make it the venv's, as
@@ -145,26 +180,38 @@ pub fn run(doc: &Value, dir: &Path, limit: Duration) -> eyre::Result<String> {
             cmd.env("VIRTUAL_ENV", venv);
         }
     }
-    let out = cmd
+    let mut child = cmd
         .arg("run")
         .arg(&yaml)
         .arg("--stop-after")
         .arg(format!("{}s", limit.as_secs()))
         .current_dir(dir)
-        .output()
+        .stdin(Stdio::null())
+        .stdout(log_file.try_clone()?)
+        .stderr(log_file)
+        .spawn()
         .wrap_err_with(|| {
             format!(
                 "cannot start `{}`; run scripts/setup.sh (README, Setup)",
                 dora().display()
             )
         })?;
-    let log = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    if !out.status.success() {
-        bail!("dora run failed ({}):\n{log}", out.status);
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break status;
+        }
+        poll();
+        if started.elapsed() > limit + Duration::from_secs(60) {
+            // dora's own --stop-after did not end it: do not hang the caller.
+            let _ = child.kill();
+            break child.wait()?;
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    };
+    poll();
+    let log = std::fs::read_to_string(&log_path).unwrap_or_default();
+    if !status.success() {
+        bail!("dora run failed ({status}):\n{log}");
     }
     if started.elapsed() >= limit {
         bail!("dora run hit the {limit:?} limit:\n{log}");

@@ -40,8 +40,9 @@ pub fn run(path: &Path) -> eyre::Result<ExitCode> {
             None => "not ended",
         };
         let steps = e.steps.map(|n| format!("{n} steps")).unwrap_or_default();
+        let seed = e.seed.map(|s| format!(" (seed {s})")).unwrap_or_default();
         println!(
-            "episode {}: {} \"{}\" {outcome} {steps}",
+            "episode {}: {} \"{}\" {outcome} {steps}{seed}",
             e.episode, e.task, e.instruction
         );
     }

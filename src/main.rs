@@ -5,6 +5,10 @@
 //! - `foresight dump SESSION TOPIC` — one line per message of a topic.
 //! - `foresight train --config small --data SESSION... --out DIR` — train the
 //!   policy (checkpoint, `losses.csv`, `losses.png`; `--resume` continues).
+//! - `foresight collect --tasks T1,T2 --episodes N --seed S --out DIR` — successful
+//!   expert demonstrations from Meta-World, one MCAP per task (resumable).
+//! - `foresight eval --checkpoint DIR --tasks T1,T2 --episodes N --seed S --out DIR` —
+//!   closed-loop success rates through the real graph; `eval.json` (resumable).
 //! - `foresight bench graph` — collection and replay rates, latency, bottleneck.
 //! - `foresight bench model` — policy step latency, aux heads on and off.
 //! - `foresight compare A B` — whether two sessions hold the same lossless payloads,
@@ -49,6 +53,10 @@ enum Command {
     },
     /// Train the policy on MCAP sessions (checkpoint, loss curves, resume).
     Train(train::TrainArgs),
+    /// Collect successful Meta-World expert demonstrations, one MCAP per task.
+    Collect(foresight::collect::CollectArgs),
+    /// Closed-loop evaluation on Meta-World: success rates with Wilson intervals.
+    Eval(foresight::eval::EvalArgs),
     /// Benchmarks (programs, not tests): see README, Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -102,6 +110,8 @@ fn main() -> ExitCode {
         Command::Compare { a, b, topics } => compare::run(&a, &b, &topics),
         Command::Dump { session, topic } => inspect::dump(&session, &topic),
         Command::Train(args) => train::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Collect(args) => foresight::collect::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Eval(args) => foresight::eval::run(&args).map(|_| ExitCode::SUCCESS),
         Command::Bench {
             which:
                 BenchCommand::Graph {

@@ -65,6 +65,21 @@ fn the_expert_solves_the_three_tasks_and_every_step_is_recorded() {
                 .iter()
                 .all(|e| e.task == task && !e.instruction.is_empty())
         );
+        // Every event carries its episode's seed (collection stream, SEED 0) and a
+        // placement inside the workspace.
+        for e in &events {
+            let p = e
+                .placement
+                .as_ref()
+                .expect("episode event without its seed");
+            assert_eq!(p.seed, e.header.episode, "{task}");
+            assert!(
+                p.object_init_m
+                    .iter()
+                    .chain(&p.goal_m)
+                    .all(|v| v.abs() < 2.0)
+            );
+        }
         // Frames are upright RGB-D with the pinhole of DESIGN.md.
         let (a, meta) = s.topic("frames").next().unwrap().decode().unwrap();
         let f = CameraFrame::from_arrow(&a, &meta).unwrap();

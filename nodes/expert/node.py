@@ -27,9 +27,19 @@ def main():
             break
         if event["type"] != "INPUT" or event["id"] != "state":
             continue
-        obs = event["value"].to_numpy(zero_copy_only=False).astype(np.float64)
         meta = event["metadata"]
-        action = np.clip(policy.get_action(obs), -1.0, 1.0).astype(np.float32)
+        missing = [k for k in ("stamp_ns", "episode", "step") if k not in meta]
+        try:
+            obs = event["value"].to_numpy(zero_copy_only=False).astype(np.float64)
+            if missing:
+                raise ValueError(f"metadata lacks {missing}")
+            if obs.shape != (39,) or not np.all(np.isfinite(obs)):
+                raise ValueError(f"state has shape {obs.shape} (expected 39 finite values)")
+            action = np.clip(policy.get_action(obs), -1.0, 1.0).astype(np.float32)
+        except Exception as e:  # noqa: BLE001 - a bad message must not stop the node
+            # Dropped: the actuator holds when no action comes within its deadline.
+            print(f"expert: dropped a `state` message: {e}", file=sys.stderr, flush=True)
+            continue
         out = {k: meta[k] for k in ("stamp_ns", "episode", "step")}
         out.update(schema_version=SCHEMA_VERSION, arm_dims=3, steps=1)
         node.send_output("action", pa.array(action, pa.float32()), out)

@@ -85,7 +85,8 @@ def decode_action_chunk(value, metadata):
     return values.reshape(steps, arm_dims + 1), metadata
 
 
-def episode_event(hdr, kind, task, instruction, success):
+def episode_event(hdr, kind, task, instruction, success, seed=None, object_init_m=None, goal_m=None):
+    """An EpisodeEvent; `seed` with the initial object and goal positions when simulated."""
     array = pa.StructArray.from_arrays(
         [
             pa.array([kind], pa.utf8()),
@@ -100,4 +101,11 @@ def episode_event(hdr, kind, task, instruction, success):
             pa.field("success", pa.bool_(), True),
         ],
     )
-    return array, dict(hdr)
+    meta = dict(hdr)
+    if seed is not None:
+        meta.update(
+            seed=int(seed),
+            object_init_m=[float(v) for v in object_init_m],
+            goal_m=[float(v) for v in goal_m],
+        )
+    return array, meta

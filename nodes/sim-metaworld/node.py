@@ -4,8 +4,15 @@ Outputs (per step): `frames` (one CameraFrame per camera), `proprio`, `object_po
 `state` (Meta-World's raw 39-d observation, for the scripted expert), and `episode`
 (start/end events). Input: `action` (an ActionChunk; row 0 is applied).
 Settings come from the node's `env:` in the YAML; see README.md.
+
+Placement: episode i of a run is reset with seed `stream offset + SEED + i`
+(`SEED_STREAM` = collect 0, validation 1_000_000, eval 2_000_000), drawing object and
+goal positions continuously from the task's range; every start event carries that
+seed and the initial object and goal positions. `RESULTS=path` appends one JSON line
+per finished episode (seed, success, steps, first success, wall time).
 """
 
+import json
 import os
 import sys
 import time
@@ -25,7 +32,16 @@ INSTRUCTIONS = {
     "door-close-v3": "close the door",
     "sweep-v3": "sweep the puck off the table",
     "stick-pull-v3": "pull the stick to the goal",
+    "window-open-v3": "push the window open",
+    "faucet-open-v3": "turn the faucet open",
+    "basketball-v3": "put the ball into the hoop",
+    "hammer-v3": "hammer the nail into the wall",
+    "shelf-place-v3": "pick up the puck and place it on the shelf",
 }
+
+# Disjoint seed streams: demonstrations, checkpoint selection, and evaluation never
+# share a placement (a run would need a million episodes to reach the next stream).
+SEED_STREAMS = {"collect": 0, "validation": 1_000_000, "eval": 2_000_000}
 
 
 def setting(name, default, cast=str):
@@ -38,6 +54,17 @@ def setting(name, default, cast=str):
         sys.exit(f"sim-metaworld: setting {name}={raw!r} is not a valid {cast.__name__}")
 
 
+def placement(env):
+    """The initial object and goal positions (world frame, metres) after a reset."""
+    def xyz(name):
+        value = getattr(env, name, None)
+        if value is None:
+            return [float("nan")] * 3
+        return [float(v) for v in np.asarray(value, np.float64).reshape(-1)[:3]]
+
+    return xyz("obj_init_pos"), xyz("_target_pos")
+
+
 class Sim:
     def __init__(self):
         import metaworld
@@ -47,6 +74,9 @@ class Sim:
 
         self.task = setting("TASK", "pick-place-v3")
         self.episodes = setting("EPISODES", 3, int)
+        # Stop after this many successful episodes (0: run all EPISODES); with it,
+        # EPISODES is the most attempts (`foresight collect` tops up failures so).
+        self.successes_wanted = setting("SUCCESSES", 0, int)
         self.seed = setting("SEED", 0, int)
         self.width = setting("WIDTH", 128, int)
         self.height = setting("HEIGHT", 128, int)
@@ -54,13 +84,17 @@ class Sim:
         # Steps kept after the first success (0 ends the episode at once; -1 never early).
         self.after_success = setting("STEPS_AFTER_SUCCESS", 10, int)
         cameras = setting("CAMERAS", "corner,gripperPOV").split(",")
+        stream = setting("SEED_STREAM", "collect")
+        if stream not in SEED_STREAMS:
+            sys.exit(f"sim-metaworld: SEED_STREAM={stream!r} is not one of {sorted(SEED_STREAMS)}")
+        self.seed_base = SEED_STREAMS[stream] + self.seed
+        self.results = setting("RESULTS", "")
         try:
             self.benchmark = metaworld.MT1(self.task, seed=self.seed)
         except Exception as e:  # metaworld raises a bare AssertionError/KeyError
             sys.exit(f"sim-metaworld: TASK={self.task!r} is not a Meta-World v3 task ({e!r})")
         self.env = self.benchmark.train_classes[self.task]()
         self.env.max_path_length = max(self.max_steps, 1)
-        self.rng = np.random.default_rng(self.seed)
         self.instruction = INSTRUCTIONS.get(self.task, self.task.rsplit("-", 1)[0].replace("-", " "))
         make_fast(self.env.model)
         self.renderer = mujoco.Renderer(self.env.model, self.height, self.width)
@@ -71,6 +105,9 @@ class Sim:
         self.step = 0
         self.obs = None
         self.first_success = None
+        self.episode_seed = None
+        self.placement = None
+        self.started = time.monotonic()
 
     def _body(self, name):
         import mujoco
@@ -84,9 +121,17 @@ class Sim:
         self.episode += 1
         self.step = 0
         self.first_success = None
-        tasks = self.benchmark.train_tasks
-        self.env.set_task(tasks[int(self.rng.integers(len(tasks)))])
-        self.obs, _ = self.env.reset(seed=int(self.rng.integers(2**31)))
+        self.started = time.monotonic()
+        # MT1's tasks are 50 fixed placements and `reset(seed=...)` ignores its seed:
+        # unfreeze the random vector and seed the env, so that every seed gives its
+        # own continuous placement and the same seed the same one.
+        self.env.set_task(self.benchmark.train_tasks[0])
+        self.env._freeze_rand_vec = False
+        self.env.seeded_rand_vec = True
+        self.episode_seed = self.seed_base + self.episode
+        self.env.seed(self.episode_seed)
+        self.obs, _ = self.env.reset()
+        self.placement = placement(self.env)
 
     def observe(self, node):
         hdr = self.header()
@@ -108,8 +153,30 @@ class Sim:
 
     def event(self, node, kind, success=None):
         node.send_output(
-            "episode", *msg.episode_event(self.header(), kind, self.task, self.instruction, success)
+            "episode",
+            *msg.episode_event(
+                self.header(), kind, self.task, self.instruction, success,
+                self.episode_seed, *self.placement,
+            ),
         )
+
+    def record_result(self, success):
+        if not self.results:
+            return
+        row = {
+            "task": self.task,
+            "episode": self.episode,
+            "seed": self.episode_seed,
+            "success": bool(success),
+            "steps": self.step,
+            "first_success_step": self.first_success,
+            "wall_s": round(time.monotonic() - self.started, 3),
+            "object_init_m": self.placement[0],
+            "goal_m": self.placement[1],
+        }
+        with open(self.results, "a", encoding="utf-8") as f:
+            f.write(json.dumps(row) + "\n")
+
 
     def apply(self, action):
         """Steps once; returns None while the episode runs, else its success flag."""
@@ -154,12 +221,15 @@ def main():
             continue
         successes += int(outcome)
         sim.event(node, "end", bool(outcome))
+        sim.record_result(outcome)
         print(
             f"sim-metaworld: episode {sim.episode} of {sim.task}: "
             f"{'success' if outcome else 'failure'} after {sim.step} steps",
             flush=True,
         )
         if sim.episode + 1 >= sim.episodes:
+            break
+        if sim.successes_wanted > 0 and successes >= sim.successes_wanted:
             break
         sim.reset()
         sim.event(node, "start")

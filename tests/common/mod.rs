@@ -28,16 +28,24 @@ pub fn run(doc: &serde_yaml::Value, dir: &Path, limit: Duration) -> String {
     foresight::dataflow::run(doc, dir, limit).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The viewer's recording loads in rerun (when the rerun CLI is installed, as
-/// scripts/setup.sh does) and holds images of every frame.
+/// The viewer's recording loads in rerun (the CLI that scripts/setup.sh installs)
+/// and holds images of every frame.
 pub fn check_rrd(rrd: &std::path::Path) {
+    check_rrd_size(rrd, 1_000_000);
+}
+
+/// [`check_rrd`] for a recording of at least `min_bytes`.
+pub fn check_rrd_size(rrd: &std::path::Path, min_bytes: u64) {
     let size = std::fs::metadata(rrd).map(|m| m.len()).unwrap_or(0);
-    assert!(size > 1_000_000, "{} is {size} bytes", rrd.display());
+    assert!(size > min_bytes, "{} is {size} bytes", rrd.display());
     let rerun = root().join(".venv/bin/rerun");
-    if !rerun.exists() {
-        eprintln!("rerun CLI not installed: skipping `rerun rrd verify`");
-        return;
-    }
+    // An unchecked viewer output is a failure, not a pass.
+    assert!(
+        rerun.exists(),
+        "{} is missing, so {} cannot be verified: run scripts/setup.sh",
+        rerun.display(),
+        rrd.display()
+    );
     let out = std::process::Command::new(&rerun)
         .args(["rrd", "verify"])
         .arg(rrd)

@@ -68,8 +68,7 @@ fn main() -> eyre::Result<()> {
                     Ok(chunk) => actuator.on_chunk(&chunk, now),
                     Err(e) => {
                         rejected += 1;
-                        node.log_warn(&format!("actuator: rejected an action, holding: {e}"));
-                        None
+                        Some(actuator.on_undecodable(e.to_string()))
                     }
                 }
             }

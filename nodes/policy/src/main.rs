@@ -18,6 +18,7 @@ use std::time::Instant;
 
 use clap::Parser;
 use dora_node_api::{DoraNode, Event};
+use foresight_actuation::{ChunkExecutor, Execution};
 use foresight_msgs::{ActionChunk, CameraFrame, EpisodeEvent, Proprio};
 use foresight_node_kit::{Timings, decode, send};
 
@@ -48,6 +49,13 @@ struct Args {
     /// Write the offline action error as JSON here at the end.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// What `action` carries: `receding` (row 0 of the newest chunk) or `ensemble`
+    /// (ACT's temporal ensemble of every chunk covering the step).
+    #[arg(long, default_value = "receding", value_parser = ["receding", "ensemble"])]
+    execution: String,
+    /// The ensemble's decay m: weights exp(-m·i), i = 0 for the oldest chunk.
+    #[arg(long, default_value_t = 0.01)]
+    ensemble_m: f32,
 }
 
 fn main() -> eyre::Result<()> {
@@ -69,6 +77,10 @@ fn main() -> eyre::Result<()> {
     );
     let (mut node, mut events) = DoraNode::init_from_env()?;
     let mut offline = OfflineError::default();
+    let mut executor = ChunkExecutor::new(match args.execution.as_str() {
+        "ensemble" => Execution::Ensemble { m: args.ensemble_m },
+        _ => Execution::Receding,
+    });
     let mut timings = Timings::default();
     let (mut sent, mut dropped) = (0u64, 0u64);
     while let Some(event) = events.recv() {
@@ -111,8 +123,9 @@ fn main() -> eyre::Result<()> {
         match result {
             Ok(answers) => {
                 for a in answers {
+                    let action = executor.next(&a.chunk);
                     send(&mut node, "action_chunk", &a.chunk)?;
-                    send(&mut node, "action", &a.action)?;
+                    send(&mut node, "action", &action)?;
                     if let Some(f) = &a.foresight {
                         for frame in &f.frames {
                             send(&mut node, "foresight_frames", frame)?;
@@ -121,7 +134,7 @@ fn main() -> eyre::Result<()> {
                             send(&mut node, "foresight_tracks", t)?;
                         }
                     }
-                    offline.ours(&a.action);
+                    offline.ours(&action);
                     sent += 1;
                 }
             }

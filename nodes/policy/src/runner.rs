@@ -5,12 +5,14 @@
 //! episode's instruction is known. Each frame is encoded once, on arrival (the
 //! frozen encoder, then the per-frame part of the policy: CLS projection and the
 //! perceiver resampler); a step keeps those tokens for the next T − 1 steps.
-//! Before T steps of an episode exist, the oldest step stands in for the missing ones.
+//! Before T steps of an episode exist, step 0 stands in for the missing ones, exactly
+//! as training pads its windows (`foresight_dataset::padded_history`).
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
+use foresight_dataset::padded_history;
 use foresight_model::checkpoint::{self, Checkpoint};
 use foresight_model::language::Language;
 use foresight_model::processor::{Normalizer, Vision, resize_rgb8, rgb_tensor};
@@ -38,8 +40,6 @@ struct Pending {
 pub struct Answer {
     /// The K-step chunk, raw action units.
     pub chunk: ActionChunk,
-    /// Its first action: the one to execute now.
-    pub action: ActionChunk,
     /// The aux heads' predictions, with foresight on.
     pub foresight: Option<ForesightMsgs>,
 }
@@ -57,6 +57,8 @@ pub struct Runner {
     embedded: HashMap<String, Tensor>,
     pending: BTreeMap<(i64, i64), Pending>,
     history: VecDeque<(i64, Tensor, Vec<f32>)>,
+    /// Steps of the current episode run so far.
+    seen: usize,
     episode: Option<i64>,
     start_px: Tensor,
     start_grid: Vec<[f32; 2]>,
@@ -109,6 +111,7 @@ impl Runner {
             embedded: HashMap::new(),
             pending: BTreeMap::new(),
             history: VecDeque::new(),
+            seen: 0,
             episode: None,
             start_px,
             start_grid,
@@ -232,16 +235,20 @@ impl Runner {
         if self.episode != Some(episode) {
             self.history.clear();
             self.episode = Some(episode);
+            self.seen = 0;
         }
         self.history
             .push_back((step, frame, p.proprio.unwrap_or_default()));
+        self.seen += 1;
         while self.history.len() > self.cfg.history {
             self.history.pop_front();
         }
         let t = self.cfg.history;
-        let missing = t - self.history.len();
-        let window: Vec<&(i64, Tensor, Vec<f32>)> = std::iter::repeat_n(&self.history[0], missing)
-            .chain(self.history.iter())
+        // The same window as training's: before T steps, step 0 stands in.
+        let first_kept = self.seen - self.history.len();
+        let window: Vec<&(i64, Tensor, Vec<f32>)> = padded_history(self.seen - 1, t)
+            .into_iter()
+            .map(|s| &self.history[s - first_kept])
             .collect();
         let frames: Vec<Tensor> = window.iter().map(|w| w.1.clone()).collect();
         let proprio: Vec<f32> = window.iter().flat_map(|w| w.2.iter().copied()).collect();
@@ -276,7 +283,6 @@ impl Runner {
             episode,
             step,
         };
-        let width = self.cfg.arm_dims + 1;
         let foresight = if self.foresight {
             let current: Vec<Current> = p.current.into_iter().flatten().collect();
             Some(messages(
@@ -291,11 +297,6 @@ impl Runner {
         };
         Ok(Answer {
             foresight,
-            action: ActionChunk {
-                header,
-                arm_dims: self.cfg.arm_dims,
-                values: values[..width].to_vec(),
-            },
             chunk: ActionChunk {
                 header,
                 arm_dims: self.cfg.arm_dims,

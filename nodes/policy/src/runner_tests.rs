@@ -31,6 +31,7 @@ fn start_of(ep: &foresight_dataset::Episode) -> EpisodeEvent {
         task: ep.task.clone(),
         instruction: ep.instruction.clone(),
         success: None,
+        placement: None,
     }
 }
 
@@ -68,7 +69,6 @@ fn inputs_in_any_order_give_the_same_actions_and_bad_frames_are_errors() {
         assert_eq!(x.chunk.header, y.chunk.header);
         assert_eq!(x.chunk.values, y.chunk.values);
         assert_eq!(x.chunk.steps(), 5);
-        assert_eq!(x.action.values, x.chunk.values[..4].to_vec());
     }
     // Non-finite proprio is refused, and the runner goes on.
     let mut nan = steps[0].proprio.clone();

@@ -13,7 +13,7 @@ use clap::Parser;
 use dora_node_api::dora_core::config::DataId;
 use dora_node_api::{DoraNode, Event, MetadataParameters};
 use eyre::Context;
-use foresight_node_kit::{Timings, meta_from_params};
+use foresight_node_kit::{Timings, meta_from_params, within_episodes};
 use foresight_recording::{SessionWriter, WriterOptions};
 
 #[derive(Debug, Parser)]
@@ -34,6 +34,10 @@ struct Args {
     /// Skip the Foxglove RawImage channels (lossless payloads only).
     #[arg(long)]
     no_foxglove_images: bool,
+    /// Record only the first N episodes (by each message's `episode`; default: all).
+    /// Messages of later episodes are still acknowledged, so a paced source never waits.
+    #[arg(long)]
+    episodes: Option<i64>,
 }
 
 fn now_ns() -> u64 {
@@ -70,8 +74,12 @@ fn main() -> eyre::Result<()> {
             Event::Input { id, metadata, data } => {
                 timings.hop(id.as_str(), &metadata);
                 let started = Instant::now();
-                let meta = meta_from_params(&metadata.parameters);
-                let written = writer.write(id.as_str(), data.as_array(), &meta, now_ns());
+                let written = if within_episodes(&metadata.parameters, args.episodes) {
+                    let meta = meta_from_params(&metadata.parameters);
+                    writer.write(id.as_str(), data.as_array(), &meta, now_ns())
+                } else {
+                    Ok(())
+                };
                 timings.add("busy", started.elapsed());
                 match written {
                     Ok(()) => {}

@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use clap::Parser;
 use dora_node_api::{DoraNode, Event};
 use eyre::Context;
-use foresight_node_kit::{Timings, decode};
+use foresight_node_kit::{Timings, decode, within_episodes};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -31,6 +31,9 @@ struct Args {
     /// Log depth images too (doubles the file size).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     depth: bool,
+    /// Log only the first N episodes (by each message's `episode`; default: all).
+    #[arg(long)]
+    episodes: Option<i64>,
 }
 
 fn main() -> eyre::Result<()> {
@@ -55,6 +58,9 @@ fn main() -> eyre::Result<()> {
         let Event::Input { id, metadata, data } = event else {
             continue;
         };
+        if !within_episodes(&metadata.parameters, args.episodes) {
+            continue;
+        }
         timings.hop(id.as_str(), &metadata);
         let started = std::time::Instant::now();
         let result = match id.as_str() {

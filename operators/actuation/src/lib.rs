@@ -1,10 +1,15 @@
-//! The actuator's safety logic, free of dora and of any robot driver.
+//! The actuator's safety logic, free of dora and of any robot driver, and what
+//! the policy executes of its action chunks ([`ChunkExecutor`]).
 //!
 //! Every executed action is row 0 of the newest [`ActionChunk`], clamped to
 //! per-dimension [`Limits`]. When no fresh chunk has arrived within the deadline
 //! the actuator *holds*: zero arm motion (actions are deltas) and the last gripper
 //! command. Malformed or out-of-order input never reaches the robot: it is counted
 //! and the actuator keeps holding.
+
+mod ensemble;
+
+pub use ensemble::{ChunkExecutor, Execution};
 
 use foresight_msgs::{ActionChunk, Header};
 
@@ -117,6 +122,16 @@ pub enum HoldReason {
         /// Values per action expected.
         expected: usize,
     },
+    /// The action holds a NaN or an infinite value (clamping cannot fix a NaN).
+    NonFinite {
+        /// The first dimension at fault.
+        dim: usize,
+    },
+    /// A message on the action input could not be decoded.
+    Undecodable {
+        /// The decoder's error, naming the field.
+        error: String,
+    },
 }
 
 /// Clamp-and-hold state machine; time is passed in (monotonic ns) so it is testable.
@@ -173,6 +188,9 @@ impl Actuator {
             }
         }
         let row = chunk.action(0)?;
+        if let Some(dim) = row.iter().position(|v| !v.is_finite()) {
+            return Some(self.hold(HoldReason::NonFinite { dim }));
+        }
         let mut clamped = 0;
         let action: Vec<f32> = row
             .iter()
@@ -194,6 +212,12 @@ impl Actuator {
             header: chunk.header,
             clamped,
         })
+    }
+
+    /// A message on the action input that could not be decoded: hold (the last
+    /// command may have been a motion, and nothing replaces it).
+    pub fn on_undecodable(&mut self, error: String) -> Command {
+        self.hold(HoldReason::Undecodable { error })
     }
 
     /// A control tick at `now_ns`: `Some(Hold)` when the newest action has just
@@ -309,6 +333,36 @@ mod tests {
             }
         ));
         assert_eq!(cmd.action(), &[0.0, 0.0, 0.0, 0.5]);
+    }
+
+    #[test]
+    fn nan_infinite_and_undecodable_actions_hold_and_never_reach_the_robot() {
+        let mut a = Actuator::new(Limits::symmetric(4, 1.0), 100 * MS, 0.0);
+        a.on_chunk(&chunk(0, &[[0.5, 0.5, 0.5, 0.7]]), 0);
+        for (i, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]
+            .into_iter()
+            .enumerate()
+        {
+            let mut row = [0.1, 0.1, 0.1, 0.1];
+            row[i % 4] = bad;
+            let cmd = a.on_chunk(&chunk(1 + i as i64, &[row]), 1).unwrap();
+            assert!(
+                matches!(cmd, Command::Hold { reason: HoldReason::NonFinite { dim }, .. } if dim == i % 4),
+                "{cmd:?}"
+            );
+            // The hold keeps the last good gripper, and every value is finite.
+            assert_eq!(cmd.action(), &[0.0, 0.0, 0.0, 0.7]);
+        }
+        let cmd = a.on_undecodable("ActionChunk: `steps` is missing".into());
+        assert!(matches!(
+            cmd,
+            Command::Hold {
+                reason: HoldReason::Undecodable { .. },
+                ..
+            }
+        ));
+        assert!(cmd.action().iter().all(|v| v.is_finite()));
+        assert!(a.is_holding());
     }
 
     #[test]

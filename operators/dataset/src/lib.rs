@@ -178,16 +178,26 @@ pub struct Windows {
     pub windows: Vec<Window>,
 }
 
+/// The history of step `t` as the policy node assembles it at run time: the last
+/// `history` steps up to `t`, with step 0 standing in for those before the
+/// episode's start (so the first steps of an episode, which inference pads,
+/// are trained on exactly as they are run).
+pub fn padded_history(t: usize, history: usize) -> Vec<usize> {
+    let h = history.max(1);
+    (0..h).map(|i| (t + i + 1).saturating_sub(h)).collect()
+}
+
 impl Windows {
-    /// One window per step t ≥ T − 1 of each episode.
+    /// One window per step of each episode, the first T − 1 padded as the node
+    /// pads them ([`padded_history`]).
     pub fn new(episodes: &[Episode], spec: WindowSpec) -> Self {
         let mut windows = Vec::new();
         for (e, ep) in episodes.iter().enumerate() {
             let n = ep.steps.len();
-            for t in spec.history.saturating_sub(1)..n {
+            for t in 0..n {
                 windows.push(Window {
                     episode: e,
-                    history: (t + 1 - spec.history.max(1)..=t).collect(),
+                    history: padded_history(t, spec.history),
                     future: (t + spec.future_shift).min(n - 1),
                     actions: (t..t + spec.action_chunk).map(|s| s.min(n - 1)).collect(),
                 });

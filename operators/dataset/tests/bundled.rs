@@ -48,18 +48,24 @@ fn windows_have_the_papers_shape_and_stay_in_their_episode() {
         action_chunk: 5,
     };
     let w = Windows::new(&eps, spec);
-    let expected: usize = eps.iter().map(|e| e.steps.len() - 9).sum();
+    let expected: usize = eps.iter().map(|e| e.steps.len()).sum();
     assert_eq!(w.windows.len(), expected);
     for win in &w.windows {
         let n = eps[win.episode].steps.len();
         let t = *win.history.last().unwrap();
         assert_eq!(win.history.len(), 10);
-        assert_eq!(win.history, (t - 9..=t).collect::<Vec<_>>());
+        // Before step 9 the history is padded with step 0, as the node pads it.
+        let want: Vec<usize> = (0..10).map(|i| (t + i + 1).saturating_sub(10)).collect();
+        assert_eq!(win.history, want);
         assert_eq!(win.future, (t + 3).min(n - 1));
         assert_eq!(win.actions.len(), 5);
         assert_eq!(win.actions[0], t);
         assert!(win.actions.iter().all(|a| *a < n));
     }
-    // The first window of episode 0 ends at step 9 and its chunk is steps 9..14.
-    assert_eq!(w.windows[0].actions, vec![9, 10, 11, 12, 13]);
+    // The first window of episode 0 is step 0 repeated, its chunk steps 0..5;
+    // the tenth is the first without padding.
+    assert_eq!(w.windows[0].history, vec![0; 10]);
+    assert_eq!(w.windows[0].actions, vec![0, 1, 2, 3, 4]);
+    assert_eq!(w.windows[9].history, (0..10).collect::<Vec<_>>());
+    assert_eq!(w.windows[2].history, [vec![0; 8], vec![1, 2]].concat());
 }

@@ -337,8 +337,7 @@ mod tests {
                 .unwrap();
             assert_eq!(ours.dims(), reference.dims(), "k={k} s={s} n={n}");
             assert_eq!(ours.dims()[2], n.div_ceil(s));
-            let diff = crate::testing::max_abs_diff(&ours, &reference);
-            assert!(diff < 1e-4, "k={k} s={s} n={n}: {diff}");
+            crate::testing::assert_close(&format!("k={k} s={s} n={n}"), &ours, &reference, 1e-5);
         }
     }
 
@@ -389,6 +388,6 @@ mod tests {
             .unwrap()
             .broadcast_add(&stats[1].reshape(shape).unwrap())
             .unwrap();
-        assert!(crate::testing::max_abs_diff(&ours, &y) < 1e-4);
+        crate::testing::assert_close("folded batch norm", &ours, &y, 1e-5);
     }
 }

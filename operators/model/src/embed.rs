@@ -167,8 +167,7 @@ mod tests {
         // Scaling the sentence embedding changes nothing: it is L2-normalised.
         let a = lang.forward(&s).unwrap();
         let b = lang.forward(&(&s * 7.0).unwrap()).unwrap();
-        let diff: f32 = crate::testing::max_abs_diff(&a, &b);
-        assert!(diff < 1e-4);
+        crate::testing::assert_close("scaled sentence", &a, &b, 1e-5);
         let prop = ProprioEmbedding::new(&cfg, vb.pp("proprio")).unwrap();
         let p = Tensor::new(&[[0.1f32, 0.2, 0.3, 1.0], [0.1, 0.2, 0.3, 0.0]], &dev).unwrap();
         let e = prop.forward(&p).unwrap();

@@ -87,6 +87,35 @@ pub fn max_abs_diff(a: &Tensor, b: &Tensor) -> f32 {
         .expect("difference")
 }
 
+/// The largest absolute difference between two tensors of one shape, relative
+/// to the larger of their largest magnitudes. Two computations of the same
+/// float32 model along different kernel paths round differently, and the
+/// differences grow with the values: compare outputs with this, not with an
+/// absolute bound.
+pub fn max_rel_diff(a: &Tensor, b: &Tensor) -> f32 {
+    let magnitude = |t: &Tensor| -> f32 {
+        t.abs()
+            .and_then(|m| m.max_all())
+            .and_then(|m| m.to_scalar())
+            .expect("magnitude")
+    };
+    let scale = magnitude(a).max(magnitude(b));
+    // All-zero tensors are equal; a floor keeps the ratio finite.
+    max_abs_diff(a, b) / scale.max(f32::MIN_POSITIVE)
+}
+
+/// Panics unless `a` and `b` agree within `rtol` of their magnitude, naming
+/// `what` and both figures.
+pub fn assert_close(what: &str, a: &Tensor, b: &Tensor, rtol: f32) {
+    assert_eq!(a.dims(), b.dims(), "{what}: shapes differ");
+    let rel = max_rel_diff(a, b);
+    assert!(
+        rel <= rtol,
+        "{what}: max difference {} is {rel:e} of the magnitude (allowed {rtol:e})",
+        max_abs_diff(a, b)
+    );
+}
+
 /// Gripper targets in {0, 1} from the last column of a true chunk `[b, K, arm + 1]`.
 pub fn gripper_targets(chunk: &Tensor, arm_dims: usize) -> Tensor {
     chunk

@@ -9,7 +9,7 @@ use candle_nn::{VarBuilder, VarMap};
 use candle_transformers::models::clip::text_model::{Activation, ClipTextConfig};
 use foresight_model::efficientnet::{self, EfficientNetLite0};
 use foresight_model::language::{ClipText, MiniLm};
-use foresight_model::testing::max_abs_diff;
+use foresight_model::testing::{assert_close, max_abs_diff};
 
 fn models() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models")
@@ -55,7 +55,7 @@ fn efficientnet_lite0_reads_the_package_weights_and_sees_images_apart() {
     assert!(max_abs_diff(&tokens.i(0).unwrap(), &tokens.i(1).unwrap()) > 0.1);
     // The first token is the mean of the cells.
     let mean = tokens.i((.., 1..)).unwrap().mean(1).unwrap();
-    assert!(max_abs_diff(&mean, &tokens.i((.., 0)).unwrap()) < 1e-5);
+    assert_close("mean token", &mean, &tokens.i((.., 0)).unwrap(), 1e-5);
     // A missing file says how to get it.
     let err = EfficientNetLite0::load(&models().join("nope.safetensors"), &dev)
         .err()
@@ -125,10 +125,10 @@ fn the_clip_text_loader_reads_a_checkpoint_with_the_public_names() {
     let ids = [3u32, 7, 49];
     let a = clip.embed_ids(&ids, &dev).unwrap();
     assert_eq!(a.dims(), &[12]);
-    assert!(max_abs_diff(&a, &loaded.embed_ids(&ids, &dev).unwrap()) < 1e-6);
+    assert_close("reloaded", &a, &loaded.embed_ids(&ids, &dev).unwrap(), 1e-6);
     // The pooled token is the end-of-text one: changing a token after it changes nothing.
     let b = clip.embed_ids(&[3, 49, 7], &dev).unwrap();
     let c = clip.embed_ids(&[3, 49, 8], &dev).unwrap();
-    assert!(max_abs_diff(&b, &c) < 1e-6);
+    assert_close("after end of text", &b, &c, 1e-6);
     assert!(clip.embed_ids(&[1; 9], &dev).is_err());
 }

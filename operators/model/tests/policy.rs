@@ -6,6 +6,13 @@ use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
 use foresight_model::loss::{self, LossTerms};
 use foresight_model::*;
 
+/// Two float32 paths through the same weights (the token subset against the full
+/// sequence, the inference kernels against training's ops) round differently,
+/// and the differences grow with the outputs' magnitude (the future head reaches
+/// about 6): outputs agree to this fraction of their largest value. A real
+/// mismatch (another GELU, a missing epsilon, a wrong mask) is 1e-3 or more.
+const REL_TOL: f32 = 5e-5;
+
 fn tiny(variant: Variant) -> Config {
     let mut c = testing::tiny_config();
     c.variant = variant;
@@ -86,10 +93,8 @@ fn inference_output_does_not_depend_on_the_aux_heads() {
     let (a, b) = (without.action.unwrap(), with.action.unwrap());
     // Without aux heads the backbone runs only the tokens the action depends on
     // (a third of the sequence here): the same action up to float rounding.
-    let diff: f32 = testing::max_abs_diff(&a.arm, &b.arm);
-    assert!(diff < 1e-5, "{diff}");
-    let grip = testing::max_abs_diff(&a.gripper_logits, &b.gripper_logits);
-    assert!(grip < 1e-5, "{grip}");
+    testing::assert_close("arm", &a.arm, &b.arm, REL_TOL);
+    testing::assert_close("gripper", &a.gripper_logits, &b.gripper_logits, REL_TOL);
 }
 
 #[test]
@@ -104,10 +109,11 @@ fn frozen_weights_take_the_inference_kernels_and_give_the_same_outputs() {
             frozen.forward(&x, aux, None).unwrap(),
         );
         let (aa, ba) = (a.action.unwrap(), b.action.unwrap());
-        assert!(testing::max_abs_diff(&aa.arm, &ba.arm) < 1e-5, "aux {aux}");
+        testing::assert_close(&format!("arm, aux {aux}"), &aa.arm, &ba.arm, REL_TOL);
         if aux {
-            assert!(testing::max_abs_diff(&a.flow.unwrap(), &b.flow.unwrap()) < 1e-5);
-            assert!(testing::max_abs_diff(&a.future.unwrap(), &b.future.unwrap()) < 1e-5);
+            testing::assert_close("flow", &a.flow.unwrap(), &b.flow.unwrap(), REL_TOL);
+            testing::assert_close("future", &a.future.unwrap(), &b.future.unwrap(), REL_TOL);
+            testing::assert_close("depth", &a.depth.unwrap(), &b.depth.unwrap(), REL_TOL);
         }
     }
 }
@@ -153,8 +159,8 @@ fn fused_inference_kernels_give_the_same_action_on_this_thread_only() {
     let fast = p.forward(&x, true, None).unwrap();
     nn::fused_kernels(false);
     let (a, b) = (slow.action.unwrap(), fast.action.unwrap());
-    assert!(testing::max_abs_diff(&a.arm, &b.arm) < 1e-4);
-    assert!(testing::max_abs_diff(&slow.flow.unwrap(), &fast.flow.unwrap()) < 1e-4);
+    testing::assert_close("arm", &a.arm, &b.arm, 1e-4);
+    testing::assert_close("flow", &slow.flow.unwrap(), &fast.flow.unwrap(), 1e-4);
     // Another thread (a training loop, a test) starts with the differentiable ones.
     nn::fused_kernels(true);
     assert!(

@@ -1,4 +1,5 @@
-//! [`EpisodeEvent`]: episode boundaries with task, instruction and outcome.
+//! [`EpisodeEvent`]: episode boundaries with task, instruction and outcome, and on
+//! simulated episodes the seed that placed the objects and where it put them.
 
 use std::sync::Arc;
 
@@ -7,7 +8,7 @@ use arrow::datatypes::{DataType, Field};
 
 use crate::meta::MetaReader;
 use crate::util::{column, one_row_struct, wrong_type};
-use crate::{Header, Message, Meta, MsgError};
+use crate::{Header, Message, Meta, MetaValue, MsgError};
 
 /// Whether an episode starts or ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,6 +41,20 @@ pub struct EpisodeEvent {
     pub instruction: String,
     /// Outcome, on `End` events.
     pub success: Option<bool>,
+    /// What placed the objects, on simulated episodes (metadata `seed`,
+    /// `object_init_m`, `goal_m`); `None` on recorded robots and older sessions.
+    pub placement: Option<Placement>,
+}
+
+/// The seeded randomisation of one simulated episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    /// The seed given to the simulator before its reset.
+    pub seed: i64,
+    /// The object's initial position in the world frame, metres.
+    pub object_init_m: [f32; 3],
+    /// The goal position in the world frame, metres.
+    pub goal_m: [f32; 3],
 }
 
 impl Message for EpisodeEvent {
@@ -62,12 +77,32 @@ impl Message for EpisodeEvent {
         let array = Arc::new(StructArray::new(fields.into(), columns, None));
         let mut meta = Meta::new();
         self.header.write(&mut meta);
+        if let Some(p) = &self.placement {
+            let floats = |v: &[f32; 3]| MetaValue::ListFloat(v.iter().map(|x| *x as f64).collect());
+            meta.insert("seed".into(), MetaValue::Int(p.seed));
+            meta.insert("object_init_m".into(), floats(&p.object_init_m));
+            meta.insert("goal_m".into(), floats(&p.goal_m));
+        }
         (array, meta)
     }
 
     fn from_arrow(array: &ArrayRef, meta: &Meta) -> Result<Self, MsgError> {
         let msg = Self::NAME;
-        let header = Header::read(&MetaReader { msg, meta })?;
+        let reader = MetaReader { msg, meta };
+        let header = Header::read(&reader)?;
+        let placement = if reader.has("seed") {
+            let xyz = |key: &str| -> Result<[f32; 3], MsgError> {
+                let v = reader.floats(key, 3)?;
+                Ok([v[0] as f32, v[1] as f32, v[2] as f32])
+            };
+            Some(Placement {
+                seed: reader.int("seed")?,
+                object_init_m: xyz("object_init_m")?,
+                goal_m: xyz("goal_m")?,
+            })
+        } else {
+            None
+        };
         let s = one_row_struct(msg, array)?;
         let string = |name: &str| -> Result<String, MsgError> {
             let col = column(msg, s, name)?;
@@ -99,6 +134,7 @@ impl Message for EpisodeEvent {
             task: string("task")?,
             instruction: string("instruction")?,
             success: (!success.is_null(0)).then(|| success.value(0)),
+            placement,
         })
     }
 }

@@ -30,7 +30,7 @@ mod util;
 
 pub use action::ActionChunk;
 pub use camera::{CameraFrame, Intrinsics};
-pub use episode::{EpisodeEvent, EpisodeEventKind};
+pub use episode::{EpisodeEvent, EpisodeEventKind, Placement};
 pub use error::MsgError;
 pub use meta::{Header, Meta, MetaValue};
 pub use poses::ObjectPoses;

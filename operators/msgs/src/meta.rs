@@ -101,6 +101,11 @@ impl<'a> MetaReader<'a> {
         Ok(values)
     }
 
+    /// `key` when present: keys that older sessions lack are optional.
+    pub fn has(&self, key: &str) -> bool {
+        self.meta.contains_key(key)
+    }
+
     pub fn strings(&self, key: &str) -> Result<Vec<String>, MsgError> {
         match self.get(key)? {
             MetaValue::ListStr(v) => Ok(v.clone()),

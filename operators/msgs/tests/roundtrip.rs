@@ -72,6 +72,11 @@ fn all_messages_roundtrip() {
             task: "pick-place-v3".into(),
             instruction: "pick the puck and place it at the goal".into(),
             success,
+            placement: success.map(|_| Placement {
+                seed: 1_000_017,
+                object_init_m: [0.05, 0.7, 0.02],
+                goal_m: [-0.1, 0.8, 0.2],
+            }),
         });
     }
 }

@@ -39,6 +39,17 @@ pub fn meta_from_params(params: &MetadataParameters) -> Meta {
         .collect()
 }
 
+/// Whether a message belongs to the first `limit` episodes (by its `episode`
+/// metadata; `None`: no limit). A message without an episode (a timer tick, an
+/// ack) always does: a recorder or viewer limited to the first episodes of an
+/// evaluation keeps everything that is not of a later one.
+pub fn within_episodes(params: &MetadataParameters, limit: Option<i64>) -> bool {
+    match (limit, params.get("episode")) {
+        (Some(limit), Some(Parameter::Integer(e))) => *e < limit,
+        _ => true,
+    }
+}
+
 /// Our metadata → dora's.
 pub fn params_from_meta(meta: &Meta) -> MetadataParameters {
     meta.iter()

@@ -22,6 +22,8 @@ pub struct EpisodeSummary {
     pub success: Option<bool>,
     /// Steps taken (at the end event).
     pub steps: Option<i64>,
+    /// The seed that placed a simulated episode's objects.
+    pub seed: Option<i64>,
 }
 
 /// What a session says about itself.
@@ -56,6 +58,7 @@ impl SessionInfo {
                     instruction: String::new(),
                     success: None,
                     steps: None,
+                    seed: None,
                 });
                 e.task = get("task");
                 e.instruction = get("instruction");
@@ -64,6 +67,7 @@ impl SessionInfo {
                     .and_then(|s| s.parse().ok())
                     .or(e.success);
                 e.steps = map.get("steps").and_then(|s| s.parse().ok()).or(e.steps);
+                e.seed = map.get("seed").and_then(|s| s.parse().ok()).or(e.seed);
             } else if let Some(cam) = name.strip_prefix(CAMERA_PREFIX) {
                 let num = |k: &str| {
                     map.get(k)
@@ -96,6 +100,9 @@ pub(crate) fn episode_record(e: &EpisodeEvent) -> (String, BTreeMap<String, Stri
         format!("{:?}", e.kind).to_lowercase(),
     );
     map.insert("stamp_ns".to_string(), e.header.stamp_ns.to_string());
+    if let Some(p) = &e.placement {
+        map.insert("seed".to_string(), p.seed.to_string());
+    }
     if let Some(s) = e.success {
         map.insert("success".to_string(), s.to_string());
         map.insert("steps".to_string(), e.header.step.to_string());

@@ -44,6 +44,7 @@ fn event(kind: EpisodeEventKind, step: i64, success: Option<bool>) -> EpisodeEve
         task: "pick-place-v3".into(),
         instruction: "pick up the puck".into(),
         success,
+        placement: None,
     }
 }
 

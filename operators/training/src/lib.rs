@@ -20,7 +20,7 @@ pub mod trainer;
 use std::path::{Path, PathBuf};
 
 pub use prepare::{DataSpec, Prepared, prepare};
-pub use trainer::{TrainOptions, TrainReport, action_error, loss_terms, train};
+pub use trainer::{TrainOptions, TrainReport, action_error, loss_terms, schedule, train};
 
 /// Why training cannot go on.
 #[derive(Debug, thiserror::Error)]

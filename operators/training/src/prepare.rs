@@ -149,10 +149,21 @@ pub fn prepare(
                 d.reason
             );
         }
-        let chosen = episodes(&session)
-            .map_err(|e| TrainError::Data(format!("{}: {e}", path.display())))?
-            .into_iter()
-            .filter(|e| spec.episodes.is_empty() || spec.episodes.contains(&e.index));
+        let all =
+            episodes(&session).map_err(|e| TrainError::Data(format!("{}: {e}", path.display())))?;
+        // Demonstrations that failed are not demonstrations (DP3 keeps successes only).
+        let failed = all.iter().filter(|e| e.success == Some(false)).count();
+        if failed > 0 {
+            eprintln!(
+                "{}: skipping {failed} failed episode(s) of {}",
+                path.display(),
+                all.len()
+            );
+        }
+        let chosen = all.into_iter().filter(|e| {
+            e.success != Some(false)
+                && (spec.episodes.is_empty() || spec.episodes.contains(&e.index))
+        });
         for ep in chosen {
             let main = &spec.cameras[0];
             let recorded = ep.steps.iter().any(|s| s.tracks.is_some());

@@ -237,6 +237,17 @@ fn save_all(
 }
 
 /// Train `cfg` on `data` into `out`; with `resume`, continue the run saved there.
+/// GR-MG's schedule for a run: warm-up, then cosine to 1 % of the peak.
+/// (`floor` is a fraction of the peak, not a learning rate.)
+pub fn schedule(opts: &TrainOptions) -> WarmupCosine {
+    WarmupCosine {
+        peak_lr: opts.lr,
+        warmup_steps: opts.warmup,
+        total_steps: opts.steps,
+        floor: 0.01,
+    }
+}
+
 pub fn train(
     cfg: &Config,
     data: &Prepared,
@@ -290,12 +301,7 @@ pub fn train(
         let line: Vec<String> = r.iter().map(|v| v.to_string()).collect();
         writeln!(csv, "{}", line.join(",")).map_err(|e| TrainError::io(&csv_path, e))?;
     }
-    let schedule = WarmupCosine {
-        peak_lr: opts.lr,
-        warmup_steps: opts.warmup,
-        total_steps: opts.steps,
-        floor: opts.lr * 0.01,
-    };
+    let schedule = schedule(opts);
     let n_windows = data.windows.windows.len();
     if n_windows == 0 {
         return Err(TrainError::Data(format!(
@@ -410,6 +416,7 @@ pub fn train(
                     options: opts.clone(),
                 },
             )?;
+            keep_checkpoint(out, step + 1)?;
             if let Err(e) = plot_losses(&rows, &out.join("losses.png")) {
                 pb.println(format!("warning: no loss plot: {e}"));
             }
@@ -425,6 +432,19 @@ pub fn train(
         last,
         tenfold,
     })
+}
+
+/// Copy the checkpoint just saved to `out/checkpoints/step-N/` (a folder the
+/// policy node and `foresight eval` load), so that the best of a run's
+/// checkpoints can be chosen afterwards on the validation seeds.
+fn keep_checkpoint(out: &Path, step: usize) -> Result<(), TrainError> {
+    let dir = out.join("checkpoints").join(format!("step-{step}"));
+    std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
+    for f in checkpoint_files(out) {
+        let to = dir.join(f.file_name().unwrap_or_default());
+        std::fs::copy(&f, &to).map_err(|e| TrainError::io(&to, e))?;
+    }
+    Ok(())
 }
 
 /// The checkpoint files a run writes.

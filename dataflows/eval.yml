@@ -1,13 +1,17 @@
-# Live, closed loop: the trained policy drives the simulator through the actuator.
+# Closed-loop evaluation on Meta-World: the trained policy drives the simulator
+# through the actuator, in lock-step (the sim waits for each action).
 #
 #   sim-metaworld ─frames─▶ depth-annotator ─frames─▶ policy ─action─▶ actuator ─command─▶ sim-metaworld
 #        └─proprio, episode ───────────────────────────▶ policy
-#        └─frames, proprio, episode, object_poses ─▶ recorder    policy ─action, action_chunk─▶ recorder
+#        └─frames, proprio, episode, object_poses ─▶ recorder, viewer   policy ─action, action_chunk─▶ recorder
 #
-# Run from the repository root, in the venv: dora run dataflows/live-policy.yml
-# Writes out/live-policy.mcap; `foresight inspect out/live-policy.mcap` prints each
-# episode's outcome. The sim waits for each action (lock-step), so the loop runs at
-# the policy's pace; the actuator holds when no action comes within its deadline.
+# Run from the repository root, in the venv:  dora run dataflows/eval.yml
+# To evaluate another task, change TASK (one line; any Meta-World v3 task name).
+# Episodes are placed from the evaluation seed stream (SEED_STREAM: eval), last at
+# most MAX_STEPS (200, DP3's protocol) and end at the first success. The sim
+# appends each episode's outcome to out/eval/results.jsonl; the recorder and the
+# viewer keep the first 2 episodes (out/eval/session.mcap, out/eval/session.rrd).
+# `foresight eval` runs this graph once per task and writes eval.json.
 exit_when_nodes_finish: true
 nodes:
   - id: sim
@@ -18,9 +22,12 @@ nodes:
     outputs: [frames, proprio, object_poses, state, episode]
     env:
       TASK: pick-place-v3
-      EPISODES: "1"
-      SEED: "5"
-      MAX_STEPS: "150"
+      EPISODES: "2"
+      SEED: "0"
+      SEED_STREAM: eval
+      MAX_STEPS: "200"
+      STEPS_AFTER_SUCCESS: "0"
+      RESULTS: ../out/eval/results.jsonl
 
   - id: depth-annotator
     path: ../target/release/depth-annotator
@@ -31,7 +38,7 @@ nodes:
 
   - id: policy
     path: ../target/release/policy
-    args: --checkpoint ../recordings/policy-small --models ../models --cameras corner,gripperPOV
+    args: --checkpoint ../recordings/policy-small --models ../models --cameras corner,gripperPOV --report ../out/eval/policy.json
     env:
       # The small model runs fastest on one thread (candle's per-op threading costs more than it gains).
       RAYON_NUM_THREADS: "1"
@@ -51,7 +58,7 @@ nodes:
 
   - id: recorder
     path: ../target/release/recorder
-    args: --out ../out/live-policy.mcap
+    args: --out ../out/eval/session.mcap --episodes 2
     inputs:
       frames: {source: depth-annotator/frames, queue_size: 1024, queue_policy: backpressure}
       proprio: {source: sim/proprio, queue_size: 1024, queue_policy: backpressure}
@@ -59,3 +66,12 @@ nodes:
       episode: {source: sim/episode, queue_size: 1024, queue_policy: backpressure}
       action: {source: policy/action, queue_size: 1024, queue_policy: backpressure}
       policy_chunk: {source: policy/action_chunk, queue_size: 1024, queue_policy: backpressure}
+
+  - id: viewer
+    path: ../target/release/viewer
+    args: --out ../out/eval/session.rrd --episodes 2
+    inputs:
+      frames: {source: depth-annotator/frames, queue_size: 1024, queue_policy: backpressure}
+      action: {source: policy/action, queue_size: 1024, queue_policy: backpressure}
+      proprio: {source: sim/proprio, queue_size: 1024, queue_policy: backpressure}
+      episode: {source: sim/episode, queue_size: 1024, queue_policy: backpressure}
