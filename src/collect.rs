@@ -15,19 +15,14 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::dataflow::{replace_arg, require_binaries, rewrite, run_polling, say, set_env};
 use crate::eval_report::read_results;
+use crate::tasks::Selection;
 
 /// Settings of `foresight collect`.
 #[derive(Debug, clap::Args)]
 pub struct CollectArgs {
-    /// Meta-World v3 tasks, comma separated (default: the eight dev tasks).
-    #[arg(long, value_delimiter = ',')]
-    pub tasks: Vec<String>,
-    /// Successful demonstrations per task.
-    #[arg(long, default_value_t = 20)]
-    pub episodes: usize,
-    /// First seed within the collection stream (episode i is placed by seed + i).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Tasks, episodes per task and first seed.
+    #[command(flatten)]
+    pub select: Selection,
     /// Output folder: `<task>.mcap` per task.
     #[arg(long)]
     pub out: PathBuf,
@@ -51,14 +46,14 @@ fn successes_in(path: &Path) -> usize {
 
 /// Run `foresight collect`.
 pub fn run(a: &CollectArgs) -> Result<()> {
-    let tasks = crate::tasks::resolve(&a.tasks)?;
+    let tasks = crate::tasks::resolve(&a.select.tasks)?;
     require_binaries(&["actuator", "recorder"])?;
-    if a.episodes == 0 {
+    if a.select.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
     std::fs::create_dir_all(&a.out).wrap_err_with(|| format!("creating {}", a.out.display()))?;
     let out = a.out.canonicalize()?;
-    let bar = ProgressBar::new((tasks.len() * a.episodes) as u64);
+    let bar = ProgressBar::new((tasks.len() * a.select.episodes) as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "collect [{elapsed_precise}<{eta_precise}] {bar:30} {pos}/{len} demos {msg}",
@@ -68,7 +63,7 @@ pub fn run(a: &CollectArgs) -> Result<()> {
     for (i, task) in tasks.iter().enumerate() {
         let session = out.join(format!("{task}.mcap"));
         let done = successes_in(&session);
-        if done >= a.episodes {
+        if done >= a.select.episodes {
             say(
                 &bar,
                 format!(
@@ -76,7 +71,7 @@ pub fn run(a: &CollectArgs) -> Result<()> {
                     session.display()
                 ),
             );
-            bar.inc(a.episodes as u64);
+            bar.inc(a.select.episodes as u64);
             continue;
         }
         let work = out.join(format!(".{task}.work"));
@@ -84,13 +79,13 @@ pub fn run(a: &CollectArgs) -> Result<()> {
         std::fs::create_dir_all(&work)?;
         let results = work.join("results.jsonl");
         let partial = work.join("session.mcap");
-        let attempts = 2 * a.episodes + 10;
+        let attempts = 2 * a.select.episodes + 10;
         let doc = rewrite("dataflows/collect.yml", |id, node| match id {
             "sim" => {
                 set_env(node, "TASK", task);
                 set_env(node, "EPISODES", &attempts.to_string());
-                set_env(node, "SUCCESSES", &a.episodes.to_string());
-                set_env(node, "SEED", &a.seed.to_string());
+                set_env(node, "SUCCESSES", &a.select.episodes.to_string());
+                set_env(node, "SEED", &a.select.seed.to_string());
                 set_env(node, "SEED_STREAM", "collect");
                 set_env(node, "WIDTH", &a.size.to_string());
                 set_env(node, "HEIGHT", &a.size.to_string());
@@ -104,12 +99,16 @@ pub fn run(a: &CollectArgs) -> Result<()> {
             ),
             _ => {}
         })?;
-        let base = (i * a.episodes) as u64;
+        let base = (i * a.select.episodes) as u64;
         // Expert episodes take at most 500 steps at about 30 steps/s.
         let limit = Duration::from_secs(120 + 20 * attempts as u64);
         run_polling(&doc, &work, limit, || {
             if let Ok(rows) = read_results(&results) {
-                let wins = rows.iter().filter(|r| r.success).count().min(a.episodes);
+                let wins = rows
+                    .iter()
+                    .filter(|r| r.success)
+                    .count()
+                    .min(a.select.episodes);
                 bar.set_position(base + wins as u64);
                 bar.set_message(format!(
                     "{task}: {wins} of {} attempts succeeded",
@@ -124,7 +123,7 @@ pub fn run(a: &CollectArgs) -> Result<()> {
             )
         })?;
         let got = successes_in(&partial);
-        if got < a.episodes {
+        if got < a.select.episodes {
             bail!(
                 "{task}: only {got} successful demos in {attempts} attempts (kept in {}); the expert fails this task too often",
                 partial.display()
@@ -133,7 +132,7 @@ pub fn run(a: &CollectArgs) -> Result<()> {
         std::fs::rename(&partial, &session)
             .wrap_err_with(|| format!("moving {} to {}", partial.display(), session.display()))?;
         let _ = std::fs::remove_dir_all(&work);
-        bar.set_position(base + a.episodes as u64);
+        bar.set_position(base + a.select.episodes as u64);
         say(
             &bar,
             format!("{task}: {got} successful demos in {}", session.display()),

@@ -21,6 +21,7 @@ use crate::dataflow::{
     append_args, replace_arg, require_binaries, rewrite, run_polling, say, set_env,
 };
 use crate::eval_report::{EpisodeResult, read_results, summarise};
+use crate::tasks::Selection;
 
 /// Settings of `foresight eval`.
 #[derive(Debug, Clone, clap::Args)]
@@ -28,15 +29,9 @@ pub struct EvalArgs {
     /// A checkpoint folder from `foresight train`.
     #[arg(long, default_value = "recordings/policy-small")]
     pub checkpoint: PathBuf,
-    /// Meta-World v3 tasks, comma separated (default: the eight dev tasks).
-    #[arg(long, value_delimiter = ',')]
-    pub tasks: Vec<String>,
-    /// Episodes per task.
-    #[arg(long, default_value_t = 20)]
-    pub episodes: usize,
-    /// First seed within the stream (episode i is placed by seed + i).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Tasks, episodes per task and first seed.
+    #[command(flatten)]
+    pub select: Selection,
     /// Seed stream: `eval` for reported numbers, `validation` to choose checkpoints.
     #[arg(long, default_value = "eval", value_parser = ["eval", "validation"])]
     pub stream: String,
@@ -87,7 +82,7 @@ fn eval_task(
 ) -> Result<Vec<EpisodeResult>> {
     let results = dir.join("results.jsonl");
     let done = read_results(&results)?;
-    if done.len() >= a.episodes {
+    if done.len() >= a.select.episodes {
         say(
             bar,
             format!(
@@ -96,7 +91,7 @@ fn eval_task(
                 results.display()
             ),
         );
-        return Ok(done.into_iter().take(a.episodes).collect());
+        return Ok(done.into_iter().take(a.select.episodes).collect());
     }
     // A half-finished task is run again whole: its episodes must come from one run.
     for f in [
@@ -112,8 +107,8 @@ fn eval_task(
     let doc = rewrite("dataflows/eval.yml", |id, node| match id {
         "sim" => {
             set_env(node, "TASK", task);
-            set_env(node, "EPISODES", &a.episodes.to_string());
-            set_env(node, "SEED", &a.seed.to_string());
+            set_env(node, "EPISODES", &a.select.episodes.to_string());
+            set_env(node, "SEED", &a.select.seed.to_string());
             set_env(node, "SEED_STREAM", &a.stream);
             set_env(node, "MAX_STEPS", &a.max_steps.to_string());
             set_env(node, "RESULTS", &out("results.jsonl"));
@@ -140,7 +135,7 @@ fn eval_task(
         _ => {}
     })?;
     // A step of the small policy with the sim takes well under 0.1 s; allow 0.5 s.
-    let limit = Duration::from_secs(120 + (a.episodes * a.max_steps) as u64 / 2);
+    let limit = Duration::from_secs(120 + (a.select.episodes * a.max_steps) as u64 / 2);
     run_polling(&doc, dir, limit, || {
         if let Ok(rows) = read_results(&results) {
             let wins = rows.iter().filter(|r| r.success).count();
@@ -155,11 +150,11 @@ fn eval_task(
         )
     })?;
     let rows = read_results(&results)?;
-    if rows.len() < a.episodes {
+    if rows.len() < a.select.episodes {
         bail!(
             "{task}: the graph ended after {} of {} episodes (log: {})",
             rows.len(),
-            a.episodes,
+            a.select.episodes,
             dir.join("dora.log").display()
         );
     }
@@ -168,7 +163,7 @@ fn eval_task(
 
 /// Run `foresight eval`; returns the path of `eval.json`.
 pub fn run(a: &EvalArgs) -> Result<PathBuf> {
-    let tasks = crate::tasks::resolve(&a.tasks)?;
+    let tasks = crate::tasks::resolve(&a.select.tasks)?;
     require_binaries(&[
         "depth-annotator",
         "policy",
@@ -177,12 +172,12 @@ pub fn run(a: &EvalArgs) -> Result<PathBuf> {
         "viewer",
     ])?;
     check_inputs(a)?;
-    if a.episodes == 0 {
+    if a.select.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
     std::fs::create_dir_all(&a.out).wrap_err_with(|| format!("creating {}", a.out.display()))?;
     let out = absolute(&a.out)?;
-    let bar = ProgressBar::new((tasks.len() * a.episodes) as u64);
+    let bar = ProgressBar::new((tasks.len() * a.select.episodes) as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "eval [{elapsed_precise}<{eta_precise}] {bar:30} {pos}/{len} episodes {msg}",
@@ -193,7 +188,7 @@ pub fn run(a: &EvalArgs) -> Result<PathBuf> {
     for (i, task) in tasks.iter().enumerate() {
         let dir = out.join(task);
         std::fs::create_dir_all(&dir)?;
-        let rows = eval_task(a, task, &dir, &bar, (i * a.episodes) as u64)?;
+        let rows = eval_task(a, task, &dir, &bar, (i * a.select.episodes) as u64)?;
         let wins = rows.iter().filter(|r| r.success).count();
         say(&bar, format!("{task}: {wins}/{} successes", rows.len()));
         all.extend(rows);
@@ -202,8 +197,8 @@ pub fn run(a: &EvalArgs) -> Result<PathBuf> {
     let settings = serde_json::json!({
         "checkpoint": a.checkpoint,
         "tasks": tasks,
-        "episodes": a.episodes,
-        "seed": a.seed,
+        "episodes": a.select.episodes,
+        "seed": a.select.seed,
         "stream": a.stream,
         "max_steps": a.max_steps,
         "cameras": a.cameras,

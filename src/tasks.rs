@@ -7,6 +7,20 @@ use eyre::{Result, WrapErr, bail};
 
 use crate::dataflow::root;
 
+/// Which episodes a command runs: tasks, episodes per task, first seed.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Selection {
+    /// Meta-World v3 tasks, comma separated (default: the eight dev tasks).
+    #[arg(long, value_delimiter = ',')]
+    pub tasks: Vec<String>,
+    /// Episodes per task (for `collect`: successful demonstrations).
+    #[arg(long, default_value_t = 20)]
+    pub episodes: usize,
+    /// First seed within the seed stream (episode i is placed by seed + i).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
 /// The dev task set of the evaluation (easy, medium, hard, very hard).
 pub const DEV_TASKS: [&str; 8] = [
     "drawer-open-v3",

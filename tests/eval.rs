@@ -5,19 +5,30 @@ mod common;
 
 use foresight::eval::{EvalArgs, run};
 use foresight::eval_report::EvalInfo;
+use foresight::tasks::Selection;
 use foresight_msgs::{CameraFrame, EpisodeEvent, EpisodeEventKind};
 use foresight_recording::Session;
 
 const TASK: &str = "drawer-open-v3";
 const MAX_STEPS: i64 = 40;
+/// The node binaries `dataflows/eval.yml` runs.
+const NODES: [&str; 5] = [
+    "depth-annotator",
+    "policy",
+    "actuator",
+    "recorder",
+    "viewer",
+];
 
 fn args(out: &std::path::Path) -> EvalArgs {
     let root = common::root();
     EvalArgs {
         checkpoint: root.join("recordings/policy-small"),
-        tasks: vec![TASK.into()],
-        episodes: 2,
-        seed: 0,
+        select: Selection {
+            tasks: vec![TASK.into()],
+            episodes: 2,
+            seed: 0,
+        },
         stream: "eval".into(),
         out: out.to_path_buf(),
         max_steps: MAX_STEPS as usize,
@@ -35,13 +46,7 @@ fn eval_info(out: &std::path::Path) -> EvalInfo {
 
 #[test]
 fn eval_writes_eval_json_ends_episodes_by_the_protocol_and_records_the_first() {
-    common::require_binaries(&[
-        "depth-annotator",
-        "policy",
-        "actuator",
-        "recorder",
-        "viewer",
-    ]);
+    common::require_binaries(&NODES);
     let dir = tempfile::tempdir().unwrap();
     let info = eval_info(dir.path());
     assert_eq!(info.per_episode.len(), 2);
@@ -88,13 +93,7 @@ fn eval_writes_eval_json_ends_episodes_by_the_protocol_and_records_the_first() {
 
 #[test]
 fn the_same_seeds_give_the_same_outcomes() {
-    common::require_binaries(&[
-        "depth-annotator",
-        "policy",
-        "actuator",
-        "recorder",
-        "viewer",
-    ]);
+    common::require_binaries(&NODES);
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let (x, y) = (eval_info(a.path()), eval_info(b.path()));
     let outcome = |i: &EvalInfo| -> Vec<(i64, bool, i64, Vec<f64>)> {
@@ -121,7 +120,7 @@ fn a_missing_checkpoint_or_encoder_names_the_file() {
         "{err}"
     );
     let mut a = args(dir.path());
-    a.tasks = vec!["drawer-opne-v3".into()];
+    a.select.tasks = vec!["drawer-opne-v3".into()];
     let err = format!("{:#}", run(&a).unwrap_err());
     assert!(
         err.contains("drawer-opne-v3") && err.contains("drawer-open-v3"),
