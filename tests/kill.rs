@@ -80,13 +80,35 @@ fn a_recorder_killed_mid_session_leaves_every_complete_chunk_readable() {
     let frames = s.topic("frames").count();
     assert!(frames > 10, "only {frames} frames survived");
     assert!(frames < 354, "the recorder was killed before the end");
-    // What survived is exactly the beginning of the bundled session.
+    // What survived is exactly the beginning of the bundled session, topic by
+    // topic: no message of any recorded topic is lost before the damage, none altered.
     let original = Session::open_intact(root.join("recordings/pick-place-v3.mcap")).unwrap();
-    for (a, b) in original.topic("frames").zip(s.topic("frames")) {
-        assert_eq!(
-            a.data, b.data,
-            "a surviving frame differs from the original"
+    let mut topics: Vec<&str> = original
+        .messages
+        .iter()
+        .filter(|m| m.is_lossless())
+        .map(|m| m.topic.as_str())
+        .collect();
+    topics.sort_unstable();
+    topics.dedup();
+    assert!(topics.len() >= 6, "{topics:?}");
+    for topic in topics {
+        let (theirs, ours): (Vec<_>, Vec<_>) =
+            (original.topic(topic).collect(), s.topic(topic).collect());
+        assert!(
+            ours.len() <= theirs.len(),
+            "{topic}: more messages than the original"
         );
+        for (i, (a, b)) in theirs.iter().zip(&ours).enumerate() {
+            assert_eq!(
+                a.data, b.data,
+                "{topic}: message {i} differs from the original"
+            );
+        }
+        // Every per-step topic kept its first messages (episode events are rare).
+        if topic != "episode" {
+            assert!(!ours.is_empty(), "{topic}: nothing survived");
+        }
     }
     let err = s.require_intact().unwrap_err().to_string();
     assert!(err.contains(&damage.offset.to_string()), "{err}");
