@@ -8,9 +8,10 @@ import os
 import sys
 
 import numpy as np
-import pyarrow as pa
 
-SCHEMA_VERSION = 1
+# The Python side of foresight-msgs, shared with the sim node.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "operators", "msgs", "python"))
+import foresight_msgs as msg  # noqa: E402
 
 
 def main():
@@ -40,9 +41,8 @@ def main():
             # Dropped: the actuator holds when no action comes within its deadline.
             print(f"expert: dropped a `state` message: {e}", file=sys.stderr, flush=True)
             continue
-        out = {k: meta[k] for k in ("stamp_ns", "episode", "step")}
-        out.update(schema_version=SCHEMA_VERSION, arm_dims=3, steps=1)
-        node.send_output("action", pa.array(action, pa.float32()), out)
+        hdr = msg.header(meta["stamp_ns"], meta["episode"], meta["step"])
+        node.send_output("action", *msg.action_chunk(hdr, action, 3))
 
 
 if __name__ == "__main__":

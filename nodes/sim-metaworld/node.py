@@ -22,7 +22,9 @@ import pyarrow as pa
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import messages as msg  # noqa: E402
+# The Python side of foresight-msgs, shared with the expert node.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "operators", "msgs", "python"))
+import foresight_msgs as msg  # noqa: E402
 
 INSTRUCTIONS = {
     "pick-place-v3": "pick up the puck and place it at the goal",

@@ -1,7 +1,9 @@
 """The Python side of `foresight-msgs`: the same Arrow layouts and metadata keys.
 
-Keep in step with operators/msgs (SCHEMA_VERSION, key names, layouts); the Rust
-decoders reject anything else with an error that names the field.
+The one place where Python nodes (sim-metaworld, expert) encode messages; they add
+this folder to `sys.path`. Keep in step with operators/msgs (SCHEMA_VERSION, key
+names, layouts): `tests/python_messages.rs` decodes every message this module
+encodes with the Rust decoders, which reject anything else naming the field.
 """
 
 import numpy as np
