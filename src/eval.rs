@@ -209,6 +209,10 @@ pub fn run(a: &EvalArgs) -> Result<PathBuf> {
     let path = out.join("eval.json");
     std::fs::write(&path, serde_json::to_string_pretty(&info)?)
         .wrap_err_with(|| format!("writing {}", path.display()))?;
+    let png = out.join("eval.png");
+    if let Err(e) = crate::eval_plot::plot_success(&info, &tasks, &png) {
+        eprintln!("warning: no {}: {e}", png.display());
+    }
     println!("task                 success   95 % Wilson     mean steps to success");
     for (task, t) in &info.per_task {
         println!(
@@ -223,7 +227,7 @@ pub fn run(a: &EvalArgs) -> Result<PathBuf> {
     }
     let o = &info.overall;
     println!(
-        "overall: {}/{} ({:.1} %, [{:.1}, {:.1}]); mean of tasks {:.1} %; written to {}",
+        "overall: {}/{} ({:.1} %, [{:.1}, {:.1}]); mean of tasks {:.1} %; written to {} and eval.png",
         o.rate.successes,
         o.rate.n,
         o.rate.pc_success,

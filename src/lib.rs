@@ -5,5 +5,6 @@
 pub mod collect;
 pub mod dataflow;
 pub mod eval;
+pub mod eval_plot;
 pub mod eval_report;
 pub mod tasks;

@@ -15,7 +15,8 @@ const FONT_PATHS: [&str; 2] = [
     "/usr/share/fonts/dejavu/DejaVuSans.ttf",
 ];
 
-fn font() -> Result<(), String> {
+/// Register DejaVu Sans as plotters' `sans-serif` (once per process).
+pub fn font() -> Result<(), String> {
     static DONE: OnceLock<Result<(), String>> = OnceLock::new();
     DONE.get_or_init(|| {
         let bytes = FONT_PATHS
