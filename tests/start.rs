@@ -121,21 +121,33 @@ fn dora_start_runs_the_default_graph_on_a_running_daemon() {
     });
     let yaml = dir.path().join("dataflow.yml");
     std::fs::write(&yaml, serde_yaml::to_string(&doc).unwrap()).unwrap();
-    let run = dora(dir.path())
-        .args([
-            "start",
-            yaml.to_str().unwrap(),
-            "--coordinator-port",
-            &port,
-            "--attach",
-        ])
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
+    // The coordinator answers before the daemon has registered with it: until
+    // then `dora start` refuses with "no unnamed daemon connections". Retry that.
+    let started = Instant::now();
+    let (run, text) = loop {
+        let run = dora(dir.path())
+            .args([
+                "start",
+                yaml.to_str().unwrap(),
+                "--coordinator-port",
+                &port,
+                "--attach",
+            ])
+            .output()
+            .unwrap();
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&run.stdout),
+            String::from_utf8_lossy(&run.stderr)
+        );
+        if run.status.success()
+            || !text.contains("no unnamed daemon connections")
+            || started.elapsed() > Duration::from_secs(30)
+        {
+            break (run, text);
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    };
     assert!(run.status.success(), "dora start failed:\n{text}");
 
     // The session it wrote is the bundled one replayed whole.
