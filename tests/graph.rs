@@ -44,30 +44,13 @@ fn some_point_moves(tracks: &[Tracks]) -> bool {
 
 #[test]
 fn default_graph_replays_the_bundled_session_losslessly_and_tracks_it() {
-    common::require_binaries(&[
-        "camera",
-        "depth-annotator",
-        "tracker",
-        "recorder",
-        "viewer",
-        "policy",
-    ]);
+    common::require_binaries(&common::DEFAULT_GRAPH_NODES);
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("annotated.mcap");
     let rrd = dir.path().join("session.rrd");
     let report = dir.path().join("policy.json");
     let root = common::root();
-    let doc = common::rewrite("dataflow.yml", |id, node| match id {
-        "policy" => common::point_policy(node, &report),
-        "camera" => common::replace_arg(
-            node,
-            "recordings/",
-            &format!("{}/recordings/", root.display()),
-        ),
-        "recorder" => common::replace_arg(node, "out/annotated.mcap", &out.to_string_lossy()),
-        "viewer" => common::replace_arg(node, "out/session.rrd", &rrd.to_string_lossy()),
-        _ => {}
-    });
+    let doc = common::default_graph(&out, &rrd, &report);
     let log = common::run(&doc, dir.path(), Duration::from_secs(240));
     assert!(
         log.contains("camera: replayed"),

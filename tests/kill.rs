@@ -9,14 +9,7 @@ use foresight_recording::Session;
 
 #[test]
 fn a_recorder_killed_mid_session_leaves_every_complete_chunk_readable() {
-    common::require_binaries(&[
-        "camera",
-        "depth-annotator",
-        "tracker",
-        "recorder",
-        "viewer",
-        "policy",
-    ]);
+    common::require_binaries(&common::DEFAULT_GRAPH_NODES);
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("killed.mcap");
     let root = common::root();

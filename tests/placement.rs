@@ -4,30 +4,17 @@
 
 mod common;
 
-use std::process::Command;
-
 use serde_json::Value;
 
 /// (seed, object xyz, goal xyz) of `episodes` resets of the node's `Sim`.
 fn placements(task: &str, stream: &str, seed: u64, episodes: usize) -> Vec<(i64, Vec<f64>)> {
-    let python = common::root().join(".venv/bin/python");
-    assert!(
-        python.exists(),
-        "{} is missing: run scripts/setup.sh",
-        python.display()
+    let (seed, episodes) = (seed.to_string(), episodes.to_string());
+    let out = common::venv_python(
+        "nodes/sim-metaworld",
+        "placement_check.py",
+        &[task, stream, &seed, &episodes],
     );
-    let out = Command::new(python)
-        .arg("placement_check.py")
-        .args([task, stream, &seed.to_string(), &episodes.to_string()])
-        .current_dir(common::root().join("nodes/sim-metaworld"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let rows: Vec<Value> = serde_json::from_slice(&out.stdout).unwrap();
+    let rows: Vec<Value> = serde_json::from_slice(&out).unwrap();
     rows.iter()
         .map(|r| {
             let xyz = |k: &str| -> Vec<f64> {

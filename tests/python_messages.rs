@@ -4,7 +4,6 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 use foresight_msgs::*;
 use foresight_recording::payload;
@@ -17,24 +16,9 @@ fn decode<M: Message>(dir: &Path, name: &str) -> M {
 
 #[test]
 fn every_message_python_encodes_decodes_in_rust() {
-    let python = common::root().join(".venv/bin/python");
-    assert!(
-        python.exists(),
-        "{} is missing: run scripts/setup.sh",
-        python.display()
-    );
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::new(&python)
-        .arg("write_samples.py")
-        .arg(dir.path())
-        .current_dir(common::root().join("operators/msgs/python"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let path = dir.path().to_string_lossy().into_owned();
+    common::venv_python("operators/msgs/python", "write_samples.py", &[&path]);
     let header = Header {
         stamp_ns: 123_456_789,
         episode: 3,

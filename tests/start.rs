@@ -45,14 +45,7 @@ impl Drop for Cluster {
 
 #[test]
 fn dora_start_runs_the_default_graph_on_a_running_daemon() {
-    common::require_binaries(&[
-        "camera",
-        "depth-annotator",
-        "tracker",
-        "recorder",
-        "viewer",
-        "policy",
-    ]);
+    common::require_binaries(&common::DEFAULT_GRAPH_NODES);
     let dir = tempfile::tempdir().unwrap();
     let (port, listen) = (free_port().to_string(), free_port().to_string());
     let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
@@ -104,21 +97,11 @@ fn dora_start_runs_the_default_graph_on_a_running_daemon() {
 
     let out = dir.path().join("annotated.mcap");
     let root = common::root();
-    let doc = common::rewrite("dataflow.yml", |id, node| match id {
-        "policy" => common::point_policy(node, &dir.path().join("policy.json")),
-        "camera" => common::replace_arg(
-            node,
-            "recordings/",
-            &format!("{}/recordings/", root.display()),
-        ),
-        "recorder" => common::replace_arg(node, "out/annotated.mcap", &out.to_string_lossy()),
-        "viewer" => common::replace_arg(
-            node,
-            "out/session.rrd",
-            &dir.path().join("s.rrd").to_string_lossy(),
-        ),
-        _ => {}
-    });
+    let doc = common::default_graph(
+        &out,
+        &dir.path().join("s.rrd"),
+        &dir.path().join("policy.json"),
+    );
     let yaml = dir.path().join("dataflow.yml");
     std::fs::write(&yaml, serde_yaml::to_string(&doc).unwrap()).unwrap();
     // The coordinator answers before the daemon has registered with it: until

@@ -24,6 +24,57 @@ pub fn rewrite(
     foresight::dataflow::rewrite(dataflow, edit).unwrap()
 }
 
+/// The node binaries `dataflow.yml` runs.
+pub const DEFAULT_GRAPH_NODES: [&str; 6] = [
+    "camera",
+    "depth-annotator",
+    "tracker",
+    "recorder",
+    "viewer",
+    "policy",
+];
+
+/// `dataflow.yml` runnable from any folder: the bundled session and the shipped
+/// policy by absolute path, the session written to `out`, the rerun recording to
+/// `rrd` and the policy's offline report to `report`.
+pub fn default_graph(out: &Path, rrd: &Path, report: &Path) -> serde_yaml::Value {
+    let root = root();
+    rewrite("dataflow.yml", |id, node| match id {
+        "policy" => point_policy(node, report),
+        "camera" => replace_arg(
+            node,
+            "recordings/",
+            &format!("{}/recordings/", root.display()),
+        ),
+        "recorder" => replace_arg(node, "out/annotated.mcap", &out.to_string_lossy()),
+        "viewer" => replace_arg(node, "out/session.rrd", &rrd.to_string_lossy()),
+        _ => {}
+    })
+}
+
+/// Run the venv's Python on `script` with `args` in `dir` (relative to the repo
+/// root); returns its stdout, panicking with its stderr when it fails.
+pub fn venv_python(dir: &str, script: &str, args: &[&str]) -> Vec<u8> {
+    let python = root().join(".venv/bin/python");
+    assert!(
+        python.exists(),
+        "{} is missing: run scripts/setup.sh",
+        python.display()
+    );
+    let out = std::process::Command::new(&python)
+        .arg(script)
+        .args(args)
+        .current_dir(root().join(dir))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{script}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
 pub fn run(doc: &serde_yaml::Value, dir: &Path, limit: Duration) -> String {
     foresight::dataflow::run(doc, dir, limit).unwrap_or_else(|e| panic!("{e}"))
 }
