@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 F=./target/release/foresight
 TASKS=drawer-open-v3,door-open-v3,window-open-v3,faucet-open-v3,basketball-v3,hammer-v3,pick-place-v3,shelf-place-v3
-DEMOS=${DEMOS:-10}
+DEMOS=${DEMOS:-20}
 STEPS=${STEPS:-3000}
 SHIFT_PX=${SHIFT_PX:-0}
 DATA=data/dev-demos${DEMOS}
